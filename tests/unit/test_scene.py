@@ -1,0 +1,100 @@
+"""Scene checking: every key typed and ranged, one-line errors naming the key."""
+
+import pytest
+
+from wcmps import scene as scene_module
+from wcmps.errors import SceneError
+from validation.dam_break import SCENE_FILE
+
+BASE = {
+    "scene": {"name": "t"},
+    "geometry": {"width": 0.15, "height": 0.3},
+    "block": [{"x": [0.0, 0.15], "y": [0.0, 0.1]}],
+    "material": {"density": 950.0, "rheology": "newtonian", "viscosity": 0.1},
+    "numerics": {"l0": 0.002, "end_time": 1.0, "output_interval": 0.05},
+}
+
+
+def with_changes(path, value):
+    import copy
+    raw = copy.deepcopy(BASE)
+    target = raw
+    *parents, last = path
+    for key in parents:
+        target = target.setdefault(key, {}) if not isinstance(key, int) else target[key]
+    if value is None:
+        del target[last]
+    else:
+        target[last] = value
+    return raw
+
+
+def error_of(raw):
+    with pytest.raises(SceneError) as info:
+        scene_module.from_dict(raw)
+    message = str(info.value)
+    assert "\n" not in message
+    return message
+
+
+def test_base_scene_loads_with_defaults():
+    scene = scene_module.from_dict(BASE)
+    assert scene.numerics.re_over_l0 == 3.1
+    assert scene.numerics.re == pytest.approx(0.0062)
+    assert scene.geometry.walls == ("left", "right", "bottom")
+    assert scene.numerics.sound_speed == pytest.approx(10 * (2 * 9.81 * 0.1) ** 0.5)
+
+
+def test_shipped_dam_break_scene_loads():
+    scene = scene_module.load(SCENE_FILE)
+    assert scene.name == "dam_break"
+
+
+@pytest.mark.parametrize("path, value, words", [
+    (("numerics", "l00"), 1.0, ["numerics.l00", "valid keys", "l0"]),
+    (("numerics", "l0"), -0.002, ["numerics.l0", "(0, inf)"]),
+    (("numerics", "l0"), None, ["numerics.l0 is missing"]),
+    (("numerics", "beta"), 1.2, ["numerics.beta", "[0.8, 0.99]"]),
+    (("numerics", "cfl"), 0.0, ["numerics.cfl", "(0, 1]"]),
+    (("numerics", "sound_speed"), "fast", ["numerics.sound_speed", "auto"]),
+    (("numerics", "end_time"), "1", ["numerics.end_time", "number"]),
+    (("material", "rheology"), "honey", ["material.rheology", "'newtonian'"]),
+    (("material", "viscosity"), None, ["material.viscosity is missing"]),
+    (("material", "viscosityy"), 1.0, ["material.viscosityy", "valid keys"]),
+    (("geometry", "walls"), ["left", "roof"], ["geometry.walls", "'roof'"]),
+    (("geometry", "orifice"), {"center": 0.075, "width": 0.2}, ["geometry.orifice.width", "0.146"]),
+    (("geometry", "orifice"), {"center": 0.14, "width": 0.04}, ["geometry.orifice", "center must be in [0.02, 0.13]"]),
+    (("geometry", "orifice"), {"center": 0.075, "width": 0.04, "wall": "top"}, ["geometry.orifice.wall"]),
+    (("block", 0, "x"), [0.0, 0.2], ["block[0].x", "leaves the container"]),
+    (("block", 0, "y"), [0.1, 0.0], ["block[0].y", "increasing"]),
+    (("surprise",), {}, ["[surprise]", "valid tables"]),
+])
+def test_errors_name_the_key_and_range(path, value, words):
+    message = error_of(with_changes(path, value))
+    for word in words:
+        assert word in message, message
+
+
+def test_output_interval_longer_than_run_is_refused():
+    message = error_of(with_changes(("numerics", "output_interval"), 2.0))
+    assert "numerics.output_interval" in message
+
+
+def test_spacing_too_coarse_for_the_container_is_refused():
+    message = error_of(with_changes(("numerics", "l0"), 0.05))
+    assert "4 l0" in message
+
+
+def test_invalid_toml_is_one_line(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[scene\nname = 1")
+    with pytest.raises(SceneError) as info:
+        scene_module.load(path)
+    assert "not valid TOML" in str(info.value)
+
+
+def test_with_numerics_rechecks():
+    scene = scene_module.from_dict(BASE)
+    assert scene.with_numerics(cfl=0.5).numerics.cfl == 0.5
+    with pytest.raises(SceneError):
+        scene.with_numerics(cfl=5.0)

@@ -1,0 +1,334 @@
+"""Scene files: ``scene.toml`` -> a frozen :class:`Scene` in SI units, every key checked.
+
+A scene has these tables (``wcmps run --help`` prints them with ranges and defaults):
+
+``[scene]``      name, description
+``[geometry]``   the rectangular container ``[0, width] x [0, height]`` and its solid sides
+``[geometry.orifice]`` (optional) a gap in one wall that removes particles passing through it
+``[[block]]``    rectangles of material filled with particles on the l0 lattice
+``[material]``   density and the rheology, chosen by name with its own parameters
+``[numerics]``   l0, kernel radius, sound speed, beta, alpha, CFL number, end time, output
+
+Loading never writes anything; an invalid scene raises :class:`SceneError` with one line.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from .errors import SceneError
+from .schema import Key, check_table, check_value
+from . import rheology
+
+WALL_SIDES = ("left", "right", "bottom", "top")
+
+SCENE_SCHEMA = {
+    "name": Key("str", doc="short name used in output files"),
+    "description": Key("str", default="", doc="free text"),
+}
+
+GEOMETRY_SCHEMA = {
+    "width": Key("float", low=0.0, low_open=True, unit="m", doc="inner width of the container"),
+    "height": Key("float", low=0.0, low_open=True, unit="m", doc="inner height of the container"),
+    "walls": Key("str_list", default=["left", "right", "bottom"], choices=WALL_SIDES,
+                 doc="solid sides; an open top lets material rise freely"),
+}
+
+ORIFICE_SCHEMA = {
+    "wall": Key("str", default="bottom", choices=("bottom", "left", "right"),
+                doc="wall the gap is cut into"),
+    "center": Key("float", low=0.0, unit="m",
+                  doc="centre of the gap along its wall (x for bottom, y for left/right)"),
+    "width": Key("float", low=0.0, low_open=True, unit="m", doc="width of the gap"),
+    "open_time": Key("float", default=0.0, low=0.0, unit="s",
+                     doc="the gap is closed by a plug of wall particles until this time"),
+    "removal_distance": Key("float_or_auto", default="auto", low=0.0, low_open=True, unit="m",
+                            doc="particles this far outside the wall are removed; auto = re + 2 l0"),
+}
+
+BLOCK_SCHEMA = {
+    "x": Key("interval", unit="m", doc="[x_start, x_end] of the block"),
+    "y": Key("interval", unit="m", doc="[y_start, y_end] of the block"),
+}
+
+MATERIAL_SCHEMA = {
+    "density": Key("float", low=0.0, low_open=True, unit="kg/m^3", doc="reference density rho0"),
+    "rheology": Key("str", choices=tuple(rheology.MODELS), doc="viscosity model"),
+}
+
+NUMERICS_SCHEMA = {
+    "l0": Key("float", low=0.0, low_open=True, unit="m", doc="initial particle spacing"),
+    "re_over_l0": Key("float", default=3.1, low=2.0, high=4.5, doc="kernel radius re in units of l0"),
+    "sound_speed": Key("float_or_auto", default="auto", low=0.0, low_open=True, unit="m/s",
+                       doc="artificial sound speed c0; auto = sound_speed_factor * sqrt(2 g H)"),
+    "sound_speed_factor": Key("float", default=10.0, low=3.0, high=1000.0,
+                              doc="c0 / expected maximum speed when sound_speed = auto"),
+    "beta": Key("float", default=0.97, low=0.80, high=0.99, doc="free-surface threshold on n/n0 (Eq. 19)"),
+    "alpha": Key("float", default=1.0, low=0.0, high=1.0,
+                 doc="share of the pressure gradient taken at the new time (Eq. 20)"),
+    "cfl": Key("float", default=0.2, low=0.0, high=1.0, low_open=True, doc="Courant number C (Eq. 21)"),
+    "body_force_factor": Key("float", default=0.25, low=0.0, high=1.0, low_open=True,
+                             doc="dt <= factor * sqrt(l0 / |g|)"),
+    "viscous_factor": Key("float", default=0.5, low=0.0, high=1.0, low_open=True,
+                          doc="dt <= factor * rho0 lambda / (2 d mu_max) for the explicit viscous term"),
+    "gravity": Key("vec2", default=(0.0, -9.81), low=-1e3, high=1e3, unit="m/s^2", doc="body force per mass"),
+    "end_time": Key("float", low=0.0, low_open=True, high=1e4, unit="s", doc="simulated time to run"),
+    "output_interval": Key("float", low=0.0, low_open=True, unit="s", doc="time between VTK snapshots"),
+    "neighbour_skin": Key("float", default=0.3, low=0.0, high=2.0,
+                          doc="Verlet skin of the neighbour list in units of l0"),
+    "max_compression": Key("float", default=1.3, low=1.01, high=3.0,
+                           doc="stop if any n/n0 exceeds this (the flow is no longer weakly compressible)"),
+}
+
+
+@dataclass(frozen=True)
+class Orifice:
+    wall: str
+    center: float
+    width: float
+    open_time: float
+    removal_distance: float
+
+
+@dataclass(frozen=True)
+class Geometry:
+    width: float
+    height: float
+    walls: tuple[str, ...]
+    orifice: Orifice | None
+
+
+@dataclass(frozen=True)
+class Block:
+    x: tuple[float, float]
+    y: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Material:
+    density: float
+    rheology: str
+    parameters: Mapping[str, float]  # the rheology's own parameters, checked by its schema
+
+
+@dataclass(frozen=True)
+class Numerics:
+    l0: float
+    re_over_l0: float
+    sound_speed: float  # resolved: "auto" is replaced by its value
+    sound_speed_factor: float
+    beta: float
+    alpha: float
+    cfl: float
+    body_force_factor: float
+    viscous_factor: float
+    gravity: tuple[float, float]
+    end_time: float
+    output_interval: float
+    neighbour_skin: float
+    max_compression: float
+
+    @property
+    def re(self) -> float:
+        """Kernel radius in m."""
+        return self.re_over_l0 * self.l0
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    description: str
+    geometry: Geometry
+    blocks: tuple[Block, ...]
+    material: Material
+    numerics: Numerics
+    raw: Mapping[str, Any]  # the TOML as read, for copying next to the output
+    source: str  # path of the file it came from, or "<string>"
+
+    def with_numerics(self, **changes: Any) -> "Scene":
+        """A copy with some numerics changed (used by studies); re-checked like a file."""
+        raw = _thaw(self.raw)
+        raw.setdefault("numerics", {}).update(changes)
+        return from_dict(raw, source=self.source)
+
+
+def _thaw(obj: Any) -> Any:
+    if isinstance(obj, Mapping):
+        return {k: _thaw(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_thaw(v) for v in obj]
+    return obj
+
+
+def _freeze(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return MappingProxyType({k: _freeze(v) for k, v in obj.items()})
+    if isinstance(obj, list):
+        return tuple(_freeze(v) for v in obj)
+    return obj
+
+
+def load(path: str | Path) -> Scene:
+    """Read and check a scene file. Raises SceneError (one line) for any invalid content."""
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"scene file {str(path)!r} does not exist")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    return from_dict(raw, source=str(path))
+
+
+def loads(text: str) -> Scene:
+    """Check a scene given as TOML text (tests and tools)."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"<string>: not valid TOML: {exc}") from None
+    return from_dict(raw, source="<string>")
+
+
+TOP_LEVEL = {"scene": "table", "geometry": "table", "block": "array of tables",
+             "material": "table", "numerics": "table"}
+
+
+def from_dict(raw: dict[str, Any], source: str = "<dict>") -> Scene:
+    """Check a parsed TOML document and build the Scene."""
+    unknown = sorted(set(raw) - set(TOP_LEVEL))
+    if unknown:
+        raise SceneError(f"[{unknown[0]}] is not a known table; valid tables: "
+                         + ", ".join(f"[{k}]" if v == "table" else f"[[{k}]]" for k, v in TOP_LEVEL.items()))
+    for name in ("scene", "geometry", "material", "numerics"):
+        if name not in raw:
+            raise SceneError(f"[{name}] table is missing")
+    if "block" not in raw or not isinstance(raw["block"], list) or not raw["block"]:
+        raise SceneError("[[block]] is missing: a scene needs at least one block of material")
+
+    head = check_table("scene", raw["scene"], SCENE_SCHEMA)
+    material = _material(raw["material"])
+    numerics_values = check_table("numerics", raw["numerics"], NUMERICS_SCHEMA)
+    geometry = _geometry(raw["geometry"], numerics_values)
+    blocks = tuple(_block(i, table, geometry, numerics_values["l0"]) for i, table in enumerate(raw["block"]))
+    numerics = _numerics(numerics_values, geometry, blocks)
+    return Scene(name=head["name"], description=head["description"], geometry=geometry,
+                 blocks=blocks, material=material, numerics=numerics, raw=_freeze(raw), source=source)
+
+
+def _material(table: Any) -> Material:
+    if not isinstance(table, dict):
+        raise SceneError("[material] must be a table of keys")
+    base = {k: table[k] for k in MATERIAL_SCHEMA if k in table}
+    values = check_table("material", base, MATERIAL_SCHEMA)
+    model = rheology.MODELS[values["rheology"]]
+    rest = {k: v for k, v in table.items() if k not in MATERIAL_SCHEMA}
+    unknown = sorted(set(rest) - set(model.schema))
+    if unknown:
+        raise SceneError(f"material.{unknown[0]} is not a key of rheology {values['rheology']!r}; valid keys: "
+                         + ", ".join(list(MATERIAL_SCHEMA) + list(model.schema)))
+    parameters = check_table("material", rest, model.schema)
+    model.check(parameters)
+    return Material(density=values["density"], rheology=values["rheology"],
+                    parameters=MappingProxyType(parameters))
+
+
+def _geometry(table: Any, numerics: dict[str, Any]) -> Geometry:
+    if not isinstance(table, dict):
+        raise SceneError("[geometry] must be a table of keys")
+    base = {k: v for k, v in table.items() if k != "orifice"}
+    values = check_table("geometry", base, GEOMETRY_SCHEMA)
+    l0 = numerics["l0"]
+    re = numerics["re_over_l0"] * l0
+    width, height = values["width"], values["height"]
+    if width < 4 * l0 or height < 4 * l0:
+        raise SceneError(f"geometry.width and geometry.height must be at least 4 l0 = {4 * l0:g} m "
+                         f"(got {width:g} x {height:g} m with numerics.l0 = {l0:g} m)")
+    if not values["walls"]:
+        raise SceneError("geometry.walls is empty; give at least one of " + ", ".join(WALL_SIDES))
+    orifice = None
+    if "orifice" in table:
+        orifice = _orifice(table["orifice"], values, l0, re)
+    return Geometry(width=width, height=height, walls=values["walls"], orifice=orifice)
+
+
+def _orifice(table: Any, geometry: dict[str, Any], l0: float, re: float) -> Orifice:
+    values = check_table("geometry.orifice", table, ORIFICE_SCHEMA)
+    wall = values["wall"]
+    if wall not in geometry["walls"]:
+        raise SceneError(f"geometry.orifice.wall = {wall!r} is not among geometry.walls "
+                         f"{list(geometry['walls'])}")
+    length = geometry["width"] if wall == "bottom" else geometry["height"]
+    half = values["width"] / 2
+    if values["width"] < 2 * l0:
+        raise SceneError(f"geometry.orifice.width = {values['width']:g} m is below 2 l0 = {2 * l0:g} m: "
+                         "the gap would hold no lattice column")
+    if values["width"] > length - 2 * l0:
+        raise SceneError(f"geometry.orifice.width = {values['width']:g} m must be at most the wall length "
+                         f"minus 2 l0, {length - 2 * l0:g} m")
+    if not (half <= values["center"] <= length - half):
+        raise SceneError(f"geometry.orifice (center {values['center']:g} m, width {values['width']:g} m) "
+                         f"does not fit in the {wall} wall of length {length:g} m: center must be in "
+                         f"[{half:g}, {length - half:g}] m")
+    removal = values["removal_distance"]
+    if removal == "auto":
+        removal = re + 2 * l0
+    return Orifice(wall=wall, center=values["center"], width=values["width"],
+                   open_time=values["open_time"], removal_distance=float(removal))
+
+
+def _block(index: int, table: Any, geometry: Geometry, l0: float) -> Block:
+    values = check_table(f"block[{index}]", table, BLOCK_SCHEMA)
+    (x0, x1), (y0, y1) = values["x"], values["y"]
+    tol = 1e-9 * max(geometry.width, geometry.height)
+    if x0 < -tol or x1 > geometry.width + tol:
+        raise SceneError(f"block[{index}].x = [{x0:g}, {x1:g}] m leaves the container: must lie in "
+                         f"[0, {geometry.width:g}] m")
+    if y0 < -tol or y1 > geometry.height + tol:
+        raise SceneError(f"block[{index}].y = [{y0:g}, {y1:g}] m leaves the container: must lie in "
+                         f"[0, {geometry.height:g}] m")
+    if x1 - x0 < l0 or y1 - y0 < l0:
+        raise SceneError(f"block[{index}] is thinner than one spacing l0 = {l0:g} m")
+    return Block(x=(x0, x1), y=(y0, y1))
+
+
+def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, ...]) -> Numerics:
+    if values["output_interval"] > values["end_time"]:
+        raise SceneError(f"numerics.output_interval = {values['output_interval']:g} s must be at most "
+                         f"numerics.end_time = {values['end_time']:g} s")
+    if values["end_time"] / values["output_interval"] > 100_000:
+        raise SceneError("numerics.output_interval is so small that more than 100,000 snapshots would "
+                         f"be written; it must be at least end_time / 1e5 = {values['end_time'] / 1e5:g} s")
+    gravity = math.hypot(*values["gravity"])
+    sound_speed = values["sound_speed"]
+    if sound_speed == "auto":
+        if gravity == 0.0:
+            raise SceneError("numerics.sound_speed = \"auto\" needs gravity; give a number when "
+                             "numerics.gravity = [0, 0]")
+        fill_height = max(b.y[1] for b in blocks) - min(b.y[0] for b in blocks)
+        sound_speed = values["sound_speed_factor"] * math.sqrt(2.0 * gravity * fill_height)
+    values = dict(values, sound_speed=float(sound_speed))
+    return Numerics(**values)
+
+
+def help_text() -> str:
+    """All tables and keys with their ranges and defaults, for ``wcmps run --help``."""
+    from .schema import describe
+    parts = []
+    for title, schema in (("[scene]", SCENE_SCHEMA), ("[geometry]", GEOMETRY_SCHEMA),
+                          ("[geometry.orifice] (optional)", ORIFICE_SCHEMA), ("[[block]]", BLOCK_SCHEMA),
+                          ("[material]", MATERIAL_SCHEMA), ("[numerics]", NUMERICS_SCHEMA)):
+        parts.append(title)
+        parts.extend("  " + line for line in describe(schema))
+    for name, model in rheology.MODELS.items():
+        parts.append(f"[material] keys for rheology = {name!r}")
+        parts.extend("  " + line for line in describe(model.schema))
+    return "\n".join(parts)
+
+
+__all__ = ["Scene", "Geometry", "Orifice", "Block", "Material", "Numerics", "load", "loads",
+           "from_dict", "help_text", "check_value"]
