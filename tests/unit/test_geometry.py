@@ -1,0 +1,85 @@
+"""Initial particles: lattice, wall and ghost rows, orifice gap and plug."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from wcmps import geometry
+from wcmps.particles import FLUID, GHOST, WALL, remove
+from tests.helpers import tank_scene
+
+ORIFICE = """[geometry.orifice]
+center = 0.05
+width = 0.02
+open_time = {open_time}
+"""
+
+
+def test_tank_counts_spacing_and_thickness():
+    scene = tank_scene(width=0.1, height=0.15, depth=0.1, l0=0.005)
+    particles, info = geometry.build(scene)
+    particles.check_order()
+    assert info.fluid == 20 * 20
+    rows = geometry.boundary_rows(0.005, scene.numerics.re)
+    assert rows * 0.005 >= scene.numerics.re
+    # no two particles closer than l0: one lattice everywhere
+    distances, _ = cKDTree(particles.position).query(particles.position, k=2)
+    assert distances[:, 1].min() == pytest.approx(0.005)
+    # wall rows half a spacing outside the faces, ghosts beyond
+    wall = particles.position[particles.kind == WALL]
+    assert np.isclose(wall[:, 1], -0.0025).sum() == 20  # the bed row under the material
+    ghost = particles.position[particles.kind == GHOST]
+    assert ghost[:, 1].min() == pytest.approx(-0.0025 - (rows - 1) * 0.005)
+    # every fluid particle has a full neighbourhood of boundary/fluid particles within re
+    # except at the free surface: check the lowest row sees as many neighbours as the bulk
+    tree = cKDTree(particles.position)
+    fluid = particles.position[particles.kind == FLUID]
+    counts = np.array([len(tree.query_ball_point(p, scene.numerics.re * 0.999)) - 1 for p in fluid])
+    bottom_left = (fluid[:, 0] < 0.003) & (fluid[:, 1] < 0.003)
+    bulk = (np.abs(fluid[:, 0] - 0.05) < 0.01) & (np.abs(fluid[:, 1] - 0.05) < 0.01)
+    assert counts[bottom_left].min() == counts[bulk].max()
+
+
+def test_ghosts_refer_to_nearest_wall():
+    particles, _ = geometry.build(tank_scene())
+    ghosts = np.flatnonzero(particles.kind == GHOST)
+    assert np.all(particles.kind[particles.ghost_wall[ghosts]] == WALL)
+    walls = particles.position[particles.kind == WALL]
+    nearest = cKDTree(walls).query(particles.position[ghosts])[0]
+    used = np.linalg.norm(particles.position[particles.ghost_wall[ghosts]] - particles.position[ghosts], axis=1)
+    assert np.allclose(used, nearest)
+
+
+def test_open_orifice_is_a_gap_of_whole_columns():
+    scene = tank_scene(orifice=ORIFICE.format(open_time=0.0))
+    particles, info = geometry.build(scene)
+    # gap centre 0.05, width 0.02 -> columns with centres strictly inside (0.04, 0.06): 0.0425 .. 0.0575
+    assert info.orifice_effective_width == pytest.approx(0.02)
+    boundary = particles.position[particles.kind != FLUID]
+    below = boundary[boundary[:, 1] < 0]
+    assert not np.any(np.abs(below[:, 0] - 0.05) < 0.01 - 1e-12)
+    assert info.plug == 0
+
+
+def test_closed_orifice_keeps_a_plug_that_can_be_removed():
+    scene = tank_scene(orifice=ORIFICE.format(open_time=0.1))
+    particles, info = geometry.build(scene)
+    rows = geometry.boundary_rows(0.005, scene.numerics.re)
+    assert info.plug == 4 * rows  # 4 columns in the gap, all boundary rows
+    opened = remove(particles, particles.plug)
+    opened.check_order()
+    ghosts = np.flatnonzero(opened.kind == GHOST)
+    assert np.all(opened.kind[opened.ghost_wall[ghosts]] == WALL)
+    # without the plug the result equals an orifice open from the start
+    open_from_start, _ = geometry.build(tank_scene(orifice=ORIFICE.format(open_time=0.0)))
+    assert sorted(map(tuple, opened.position.round(9))) == sorted(map(tuple, open_from_start.position.round(9)))
+
+
+def test_remove_renumbers_ghost_references():
+    particles, _ = geometry.build(tank_scene())
+    drop = np.zeros(particles.count, bool)
+    drop[particles.first_fluid::3] = True
+    after = remove(particles, drop)
+    ghosts = np.flatnonzero(after.kind == GHOST)
+    before_ids = particles.id[particles.ghost_wall[particles.kind == GHOST]]
+    assert np.array_equal(after.id[after.ghost_wall[ghosts]], before_ids)

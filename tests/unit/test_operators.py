@@ -1,0 +1,162 @@
+"""MPS operators on a regular interior lattice: exactness on polynomial fields and the
+lattice constants n0 (Eq. 2) and lambda (Eq. 8) against their definitions.
+
+On a square lattice, sums over a full neighbourhood of odd moments of r_ij vanish and
+sum_j x_ij^2 W_ij / r_ij^2 = sum_j y_ij^2 W_ij / r_ij^2 = n0 / 2 by the lattice's symmetry, so
+the gradient (Eq. 5) of a linear field and the Laplacian (Eq. 7) of a quadratic field are exact
+up to round-off: the tolerance 1e-9 relative is round-off in sums of ~30 terms. With the lattice
+jittered by 10 % of l0 the symmetry is broken and the error is first order in the jitter; we
+only check it stays below a loose bound, to show the test would see a broken operator.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from wcmps import neighbours, operators
+from wcmps.kernel import lattice_constants, weight
+from tests.helpers import lattice
+
+L0 = 0.002
+RE = 3.1 * L0
+SIDE = 21
+
+
+def setup_lattice(jitter=0.0):
+    position = lattice(SIDE, SIDE, L0, jitter)
+    nl = neighbours.build(position, RE * 1.1)
+    centre = position.mean(axis=0)
+    interior = np.flatnonzero(np.all(np.abs(position - centre) < (SIDE / 2 - 5) * L0, axis=1))
+    return position, nl, interior
+
+
+def evaluate(op, position, nl, *fields, width=None):
+    n = position.shape[0]
+    out = np.zeros((n, width)) if width else np.zeros(n)
+    lattice_c = lattice_constants(L0, RE)
+    args = {
+        "gradient": (position, *fields, nl.offsets, nl.neighbours, RE, lattice_c.n0, 2, 0, n, out),
+        "divergence": (position, *fields, nl.offsets, nl.neighbours, RE, lattice_c.n0, 2, 0, n, out),
+        "laplacian": (position, *fields, nl.offsets, nl.neighbours, RE, lattice_c.n0,
+                      lattice_c.laplacian_lambda, 2, 0, n, out),
+    }[op]
+    getattr(operators, op)(*args)
+    return out
+
+
+def test_n0_and_lambda_match_their_definitions():
+    position, nl, interior = setup_lattice()
+    constants = lattice_constants(L0, RE)
+    i = interior[0]
+    r = np.linalg.norm(np.delete(position, i, axis=0) - position[i], axis=1)
+    w = np.where(r < RE, (1 - r / RE) ** 3, 0.0)
+    assert constants.n0 == pytest.approx(w.sum(), rel=1e-12)
+    assert constants.laplacian_lambda == pytest.approx((r**2 * w).sum() / w.sum(), rel=1e-12)
+    assert constants.neighbours == int((r < RE).sum())
+    density = np.zeros(position.shape[0])
+    operators.number_density(position, np.zeros(position.shape[0], np.int8), nl.offsets, nl.neighbours,
+                             RE, 0, position.shape[0], density)
+    assert np.allclose(density[interior], constants.n0, rtol=1e-12)
+
+
+def test_kernel_is_eq4():
+    assert weight(0.0, 1.0) == 1.0
+    assert weight(0.5, 1.0) == pytest.approx(0.125)
+    assert weight(1.0, 1.0) == 0.0
+    assert weight(2.0, 1.0) == 0.0
+
+
+def test_gradient_of_linear_field_is_exact():
+    position, nl, interior = setup_lattice()
+    a, b = 3.0, -7.5
+    phi = 2.0 + a * position[:, 0] + b * position[:, 1]
+    grad = evaluate("gradient", position, nl, phi, width=2)
+    assert np.allclose(grad[interior], [a, b], rtol=1e-9, atol=0)
+
+
+def test_pressure_gradient_variant_equals_eq5_on_a_symmetric_neighbourhood():
+    position, nl, interior = setup_lattice()
+    phi = 1000.0 + 50.0 * position[:, 1]
+    n = position.shape[0]
+    lattice_c = lattice_constants(L0, RE)
+    out = np.zeros((n, 2))
+    operators.pressure_gradient(position, phi, nl.offsets, nl.neighbours, RE, lattice_c.n0, 2, 0, n, out)
+    assert np.allclose(out[interior], [0.0, 50.0], rtol=1e-9, atol=1e-9)
+
+
+def test_divergence_of_linear_field_is_exact():
+    position, nl, interior = setup_lattice()
+    u = np.column_stack([4.0 * position[:, 0] + position[:, 1], -1.5 * position[:, 1] + 2 * position[:, 0]])
+    div = evaluate("divergence", position, nl, u)
+    assert np.allclose(div[interior], 4.0 - 1.5, rtol=1e-9)
+
+
+@pytest.mark.parametrize("field, expected", [
+    (lambda x, y: x**2 + y**2, 4.0),
+    (lambda x, y: 3 * x**2 - y**2 + 5 * x * y + x, 4.0),
+])
+def test_laplacian_of_quadratic_field_is_exact(field, expected):
+    position, nl, interior = setup_lattice()
+    # distances in units of l0 keep the field O(1) so round-off stays small
+    phi = field(position[:, 0] / L0, position[:, 1] / L0) * L0**2
+    lap = evaluate("laplacian", position, nl, phi)
+    assert np.allclose(lap[interior], expected, rtol=1e-9)
+
+
+def test_strain_rate_of_linear_velocity_is_exact():
+    position, nl, interior = setup_lattice()
+    # u = (a x + b y, c x - a y): E_xx = a, E_yy = -a, E_xy = (b + c) / 2
+    a, b, c = 2.0, 3.0, -1.0
+    velocity = np.column_stack([a * position[:, 0] + b * position[:, 1], c * position[:, 0] - a * position[:, 1]])
+    n = position.shape[0]
+    tensor = np.zeros((n, 3))
+    magnitude = np.zeros(n)
+    lattice_c = lattice_constants(L0, RE)
+    operators.strain_rate(position, velocity, nl.offsets, nl.neighbours, RE, lattice_c.n0, 2, 0, n, tensor, magnitude)
+    exy = (b + c) / 2
+    assert np.allclose(tensor[interior], [a, -a, exy], rtol=1e-9)
+    assert np.allclose(magnitude[interior], math.sqrt(0.5 * (a * a + a * a + 2 * exy * exy)), rtol=1e-9)
+
+
+def test_simple_shear_rate_convention():
+    # u = (gamma_dot y, 0): ||E|| = gamma_dot / 2, i.e. 2 ||E|| = gamma_dot (METHOD.md section 5)
+    position, nl, interior = setup_lattice()
+    velocity = np.column_stack([7.0 * position[:, 1], np.zeros(position.shape[0])])
+    n = position.shape[0]
+    tensor, magnitude = np.zeros((n, 3)), np.zeros(n)
+    lattice_c = lattice_constants(L0, RE)
+    operators.strain_rate(position, velocity, nl.offsets, nl.neighbours, RE, lattice_c.n0, 2, 0, n, tensor, magnitude)
+    assert np.allclose(2 * magnitude[interior], 7.0, rtol=1e-9)
+
+
+def test_jittered_lattice_is_approximate_but_close():
+    position, nl, interior = setup_lattice(jitter=0.1)
+    phi = 3.0 * position[:, 0]
+    grad = evaluate("gradient", position, nl, phi, width=2)
+    error = np.abs(grad[interior, 0] - 3.0) / 3.0
+    assert error.max() > 1e-6  # the symmetry is really broken ...
+    assert error.mean() < 0.15  # ... but the operator still approximates the gradient
+
+
+def test_viscous_force_of_newtonian_fluid_is_mu_laplacian():
+    position, nl, interior = setup_lattice()
+    n = position.shape[0]
+    x, y = position[:, 0] / L0, position[:, 1] / L0
+    velocity = np.column_stack([(x**2 + y**2) * L0**2, (2 * x * y) * L0**2])  # lap = (4, 0)
+    mu = np.full(n, 0.7)
+    lattice_c = lattice_constants(L0, RE)
+    out = np.zeros((n, 2))
+    operators.viscous_force(position, velocity, mu, np.ones(n, bool), nl.offsets, nl.neighbours, RE,
+                            lattice_c.n0, lattice_c.laplacian_lambda, 2, 0, n, out)
+    assert np.allclose(out[interior], [0.7 * 4.0, 0.0], rtol=1e-9, atol=1e-9)
+
+
+def test_mech_pressure_is_weighted_mean_and_clipped():
+    position, nl, interior = setup_lattice()
+    n = position.shape[0]
+    out = np.zeros(n)
+    operators.mech_pressure(position, np.full(n, 123.0), nl.offsets, nl.neighbours, RE, 0, n, out)
+    assert np.allclose(out[interior], 123.0)
+    operators.mech_pressure(position, np.full(n, -5.0), nl.offsets, nl.neighbours, RE, 0, n, out)
+    assert np.all(out == 0.0)

@@ -1,0 +1,128 @@
+"""Cell-linked-list neighbour search producing a compressed (CSR) Verlet list.
+
+The domain's bounding box is cut into square cells of side >= the search radius, particles are
+bucketed by a counting sort, and each particle scans the 3 x 3 block of cells around its own.
+The result lists, for every particle i, all j != i with |r_j - r_i| < radius, as
+``neighbours[offsets[i]:offsets[i+1]]``. The solver searches with radius re + skin and reuses the
+list until particles have moved by half the skin (a Verlet list), recomputing distances on use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+MAX_CELLS = 50_000_000  # a larger grid means particles flew far away: refuse rather than swap
+
+
+@dataclass
+class NeighbourList:
+    """CSR neighbour list. offsets: (N+1,) int64; neighbours: (offsets[-1],) int32;
+    radius: the search radius in m; reference_positions: (N, 2) positions at build time."""
+
+    offsets: np.ndarray
+    neighbours: np.ndarray
+    radius: float
+    reference_positions: np.ndarray
+
+    @property
+    def mean_neighbours(self) -> float:
+        n = self.offsets.shape[0] - 1
+        return float(self.offsets[-1]) / max(n, 1)
+
+
+@njit(cache=True)
+def _bucket(position, origin_x, origin_y, cell_size, cells_x, cells_y):
+    """Counting sort of particles into cells. Returns (cell_start (ncell+1,), order (N,))."""
+    n = position.shape[0]
+    cell_of = np.empty(n, dtype=np.int64)
+    counts = np.zeros(cells_x * cells_y + 1, dtype=np.int64)
+    for i in range(n):
+        cx = int((position[i, 0] - origin_x) / cell_size)
+        cy = int((position[i, 1] - origin_y) / cell_size)
+        cx = min(max(cx, 0), cells_x - 1)
+        cy = min(max(cy, 0), cells_y - 1)
+        c = cy * cells_x + cx
+        cell_of[i] = c
+        counts[c + 1] += 1
+    for c in range(cells_x * cells_y):
+        counts[c + 1] += counts[c]
+    cell_start = counts.copy()
+    fill = counts[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = cell_of[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return cell_start, order
+
+
+@njit(parallel=True, cache=True)
+def _scan(position, radius, origin_x, origin_y, cell_size, cells_x, cells_y, cell_start, order,
+          offsets, neighbours, count_only):
+    """Visit the 3 x 3 cells around each particle; count (count_only) or write its neighbours."""
+    n = position.shape[0]
+    radius2 = radius * radius
+    for i in prange(n):
+        xi = position[i, 0]
+        yi = position[i, 1]
+        cx = min(max(int((xi - origin_x) / cell_size), 0), cells_x - 1)
+        cy = min(max(int((yi - origin_y) / cell_size), 0), cells_y - 1)
+        found = 0
+        write = offsets[i]
+        for gy in range(max(cy - 1, 0), min(cy + 2, cells_y)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, cells_x)):
+                c = gy * cells_x + gx
+                for k in range(cell_start[c], cell_start[c + 1]):
+                    j = order[k]
+                    if j == i:
+                        continue
+                    dx = position[j, 0] - xi
+                    dy = position[j, 1] - yi
+                    if dx * dx + dy * dy < radius2:
+                        if count_only:
+                            found += 1
+                        else:
+                            neighbours[write] = j
+                            write += 1
+        if count_only:
+            offsets[i + 1] = found
+
+
+def build(position: np.ndarray, radius: float) -> NeighbourList:
+    """All pairs closer than ``radius`` (m) among ``position`` (N, 2)."""
+    n = position.shape[0]
+    if n == 0:
+        return NeighbourList(np.zeros(1, np.int64), np.zeros(0, np.int32), radius, position.copy())
+    low = position.min(axis=0)
+    high = position.max(axis=0)
+    cell_size = radius * (1.0 + 1e-9)
+    cells_x = int((high[0] - low[0]) / cell_size) + 1
+    cells_y = int((high[1] - low[1]) / cell_size) + 1
+    if cells_x * cells_y > MAX_CELLS:
+        raise MemoryError(f"neighbour grid of {cells_x} x {cells_y} cells: particles spread over "
+                          f"{high[0] - low[0]:.3g} x {high[1] - low[1]:.3g} m")
+    cell_start, order = _bucket(position, low[0], low[1], cell_size, cells_x, cells_y)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    dummy = np.zeros(0, dtype=np.int32)
+    _scan(position, radius, low[0], low[1], cell_size, cells_x, cells_y, cell_start, order,
+          offsets, dummy, True)
+    np.cumsum(offsets, out=offsets)
+    neighbours = np.empty(offsets[-1], dtype=np.int32)
+    _scan(position, radius, low[0], low[1], cell_size, cells_x, cells_y, cell_start, order,
+          offsets, neighbours, False)
+    return NeighbourList(offsets, neighbours, radius, position.copy())
+
+
+@njit(parallel=True, cache=True)
+def max_displacement(position, reference_positions, start):
+    """Largest |r_i - r_i(ref)| over particles i >= start (the moving ones), in m."""
+    n = position.shape[0]
+    best = np.zeros(n, dtype=np.float64)
+    for i in prange(start, n):
+        dx = position[i, 0] - reference_positions[i, 0]
+        dy = position[i, 1] - reference_positions[i, 1]
+        best[i] = dx * dx + dy * dy
+    return np.sqrt(best.max()) if n > 0 else 0.0

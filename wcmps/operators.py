@@ -1,0 +1,205 @@
+"""MPS particle operators (METHOD.md section 3), one ``prange`` loop each.
+
+Common arguments:
+    position  (N, 2) float64, m
+    offsets, neighbours: CSR neighbour list (see ``wcmps.neighbours``), searched with a radius
+        >= re; distances are recomputed here, so a Verlet list with a skin is fine.
+    re: kernel radius, m;  n0: reference number density;  dimension: d (2 here)
+    start, stop: the operator is evaluated for particles start <= i < stop only (the solver
+        keeps boundary particles first and fluid particles last, so "fluid" is a range)
+Each loop writes only row i of its output, so iterations are independent.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .kernel import weight
+
+
+@njit(parallel=True, cache=True)
+def number_density(position, kind, offsets, neighbours, re, start, stop, out):
+    """Eq. 2: n_i = sum_{j != i} W(r_ij, re). out: (N,), filled for start <= i < stop except
+    ghosts (kind 2): their pressure is extrapolated from walls, so their density is never used."""
+    for i in prange(start, stop):
+        if kind[i] == 2:
+            continue
+        total = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            total += weight(math.sqrt(dx * dx + dy * dy), re)
+        out[i] = total
+
+
+@njit(parallel=True, cache=True)
+def gradient(position, phi, offsets, neighbours, re, n0, dimension, start, stop, out):
+    """Eq. 5: <grad phi>_i = d/n0 sum_j (phi_j - phi_i) r_ij / |r_ij|^2 W_ij. out: (N, 2)."""
+    for i in prange(start, stop):
+        gx = 0.0
+        gy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            r2 = dx * dx + dy * dy
+            w = weight(math.sqrt(r2), re)
+            if w > 0.0:
+                f = (phi[j] - phi[i]) * w / r2
+                gx += f * dx
+                gy += f * dy
+        out[i, 0] = dimension / n0 * gx
+        out[i, 1] = dimension / n0 * gy
+
+
+@njit(parallel=True, cache=True)
+def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension, start, stop, out):
+    """Eq. 5 with the minimum-pressure variant of Koshizuka & Oka (1996):
+
+        <grad p>_i = d/n0 sum_j (p_j - p_min,i) r_ij / |r_ij|^2 W_ij,
+        p_min,i = min(p_i, min_{j: r_ij < re} p_j).
+
+    Every pair term is then repulsive, which suppresses the tensile (clumping) instability near
+    the free surface; for a symmetric neighbourhood it equals Eq. 5 exactly, because the extra
+    term (p_i - p_min,i) sum_j r_ij W_ij / r_ij^2 vanishes. Evaluated in one pass over the
+    neighbours as d/n0 (sum_j p_j e_ij - p_min,i sum_j e_ij), e_ij = r_ij W_ij / |r_ij|^2.
+    Pa/m; out: (N, 2).
+    """
+    for i in prange(start, stop):
+        lowest = pressure[i]
+        px = 0.0
+        py = 0.0
+        ex = 0.0
+        ey = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            r2 = dx * dx + dy * dy
+            w = weight(math.sqrt(r2), re)
+            if w > 0.0:
+                f = w / r2
+                pj = pressure[j]
+                if pj < lowest:
+                    lowest = pj
+                px += pj * f * dx
+                py += pj * f * dy
+                ex += f * dx
+                ey += f * dy
+        out[i, 0] = dimension / n0 * (px - lowest * ex)
+        out[i, 1] = dimension / n0 * (py - lowest * ey)
+
+
+@njit(parallel=True, cache=True)
+def divergence(position, vector, offsets, neighbours, re, n0, dimension, start, stop, out):
+    """Eq. 6: <div u>_i = d/n0 sum_j (u_j - u_i).r_ij / |r_ij|^2 W_ij. vector: (N, 2); out: (N,)."""
+    for i in prange(start, stop):
+        total = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            r2 = dx * dx + dy * dy
+            w = weight(math.sqrt(r2), re)
+            if w > 0.0:
+                total += ((vector[j, 0] - vector[i, 0]) * dx + (vector[j, 1] - vector[i, 1]) * dy) * w / r2
+        out[i] = dimension / n0 * total
+
+
+@njit(parallel=True, cache=True)
+def laplacian(position, phi, offsets, neighbours, re, n0, laplacian_lambda, dimension, start, stop, out):
+    """Eq. 7: <lap phi>_i = 2d/(lambda n0) sum_j (phi_j - phi_i) W_ij, lambda from Eq. 8. out: (N,)."""
+    scale = 2.0 * dimension / (laplacian_lambda * n0)
+    for i in prange(start, stop):
+        total = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            total += (phi[j] - phi[i]) * weight(math.sqrt(dx * dx + dy * dy), re)
+        out[i] = scale * total
+
+
+@njit(parallel=True, cache=True)
+def strain_rate(position, velocity, offsets, neighbours, re, n0, dimension, start, stop, tensor, magnitude):
+    """Eq. 15 strain-rate tensor and its magnitude ||E|| = sqrt(E:E/2) (Eq. 11).
+
+    tensor: (N, 3) with columns E_xx, E_yy, E_xy (1/s); magnitude: (N,) (1/s).
+    The velocity differences u_j - u_i are used (the paper prints u_j).
+    """
+    for i in prange(start, stop):
+        exx = 0.0
+        eyy = 0.0
+        exy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            r2 = dx * dx + dy * dy
+            w = weight(math.sqrt(r2), re)
+            if w > 0.0:
+                du = velocity[j, 0] - velocity[i, 0]
+                dv = velocity[j, 1] - velocity[i, 1]
+                f = w / r2
+                exx += du * dx * f
+                eyy += dv * dy * f
+                exy += (du * dy + dv * dx) * f
+        exx *= dimension / n0
+        eyy *= dimension / n0
+        exy *= 0.5 * dimension / n0
+        tensor[i, 0] = exx
+        tensor[i, 1] = eyy
+        tensor[i, 2] = exy
+        magnitude[i] = math.sqrt(0.5 * (exx * exx + eyy * eyy + 2.0 * exy * exy))
+
+
+@njit(parallel=True, cache=True)
+def mech_pressure(position, pressure, offsets, neighbours, re, start, stop, out):
+    """Eq. 16 smoothed mechanical pressure p_mech,i = sum_j p_j W_ij / sum_j W_ij, clipped at 0
+    (tension gives no yield strength). Pa; out: (N,). A particle without neighbours keeps p_i."""
+    for i in prange(start, stop):
+        weighted = 0.0
+        total = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            w = weight(math.sqrt(dx * dx + dy * dy), re)
+            weighted += pressure[j] * w
+            total += w
+        value = weighted / total if total > 0.0 else pressure[i]
+        out[i] = max(value, 0.0)
+
+
+@njit(parallel=True, cache=True)
+def viscous_force(position, velocity, viscosity, is_fluid, offsets, neighbours, re, n0,
+                  laplacian_lambda, dimension, start, stop, out):
+    """Eqs. 17-18: <div tau>_i = 4d/(lambda n0) sum_j mu_i mu_j/(mu_i + mu_j) (u_j - u_i) W_ij.
+
+    Force per volume, N/m^3; out: (N, 2). For a boundary neighbour j (wall or ghost, velocity
+    zero: no slip) the pair viscosity is mu_i, i.e. mu_j = mu_i: the wall takes the viscosity of
+    the material sliding on it, since it has no rheology of its own.
+    """
+    scale = 4.0 * dimension / (laplacian_lambda * n0)
+    for i in prange(start, stop):
+        mu_i = viscosity[i]
+        fx = 0.0
+        fy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            w = weight(math.sqrt(dx * dx + dy * dy), re)
+            if w > 0.0:
+                mu_j = viscosity[j] if is_fluid[j] else mu_i
+                total = mu_i + mu_j
+                if total > 0.0:
+                    pair = mu_i * mu_j / total * w
+                    fx += pair * (velocity[j, 0] - velocity[i, 0])
+                    fy += pair * (velocity[j, 1] - velocity[i, 1])
+        out[i, 0] = scale * fx
+        out[i, 1] = scale * fy
