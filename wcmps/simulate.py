@@ -1,0 +1,165 @@
+"""``wcmps run``: a scene in, a directory of results out.
+
+OUT/scene.toml          copy of the scene as given
+OUT/vtk/particles.pvd   ParaView collection (+ one .vtu per output time)
+OUT/discharge.csv       time, particles and mass inside, discharged mass and rate (per m depth)
+OUT/run.json            version, settings, lattice constants, wall time, steps, dt bounds, status
+
+run.json is written last with ``"status": "complete"``; a run stopped by a SimulationError writes
+it with ``"status": "failed"`` and the message, keeping the snapshots written before.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+import shutil
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from . import __version__, geometry, solver
+from .errors import SimulationError
+from .progress import Progress
+from .scene import Scene
+from .vtk_io import SeriesWriter
+
+DISCHARGE_COLUMNS = ("time_s", "fluid_particles", "mass_inside_kg_per_m", "discharged_mass_kg_per_m",
+                     "discharge_rate_kg_per_s_per_m")
+
+
+@dataclass
+class RunResult:
+    out_dir: Path
+    status: str
+    message: str
+    steps: int
+    time: float
+    wall_seconds: float
+    metadata: dict
+
+
+class DischargeLog:
+    """Mass inside the container and discharged through the orifice, per metre of depth.
+    The rate is the finite difference of the discharged mass between log times."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.rows: list[tuple] = []
+        self._file = open(path, "w", newline="")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(DISCHARGE_COLUMNS)
+
+    def __call__(self, state: solver.State, c: solver.Constants) -> None:
+        inside = state.particles.fluid_count
+        discharged = state.removed_count * c.particle_mass
+        rate = 0.0
+        if self.rows and state.time > self.rows[-1][0]:
+            rate = (discharged - self.rows[-1][3]) / (state.time - self.rows[-1][0])
+        row = (state.time, inside, inside * c.particle_mass, discharged, rate)
+        self.rows.append(row)
+        self._writer.writerow([f"{row[0]:.6f}", row[1], f"{row[2]:.6g}", f"{row[3]:.6g}", f"{row[4]:.6g}"])
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def prepare_output(out_dir: Path) -> None:
+    """Create OUT, removing the files of an earlier run there (never anything else)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for name in ("run.json", "discharge.csv", "scene.toml"):
+        (out_dir / name).unlink(missing_ok=True)
+    shutil.rmtree(out_dir / "vtk", ignore_errors=True)
+
+
+def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end_time: float | None = None,
+              write_vtk: bool = True) -> RunResult:
+    """Build the particles of ``scene``, run it to ``end_time`` (default: the scene's) and write
+    the results to ``out_dir``. Raises nothing for a blow-up: the result says ``failed``."""
+    out_dir = Path(out_dir)
+    end_time = scene.numerics.end_time if end_time is None else end_time
+    particles, info = geometry.build(scene)
+    constants = solver.Constants.from_scene(scene)
+    state = solver.new_state(particles)
+
+    prepare_output(out_dir)
+    if scene.source not in ("<string>", "<dict>") and Path(scene.source).is_file():
+        shutil.copyfile(scene.source, out_dir / "scene.toml")
+    writer = SeriesWriter(out_dir / "vtk", "particles")
+    log = DischargeLog(out_dir / "discharge.csv")
+    progress = Progress(end_time, label=f"{scene.name} ", enabled=show_progress)
+    timing = {"start": time.perf_counter(), "first_step": None}
+
+    def write_snapshot(state, c):
+        if write_vtk:
+            writer.write(state.time, state.particles)
+
+    def show(state, c):
+        if timing["first_step"] is None:
+            timing["first_step"] = time.perf_counter() - timing["start"]
+        progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound)
+
+    schedules = [
+        solver.Schedule(write_snapshot, interval=scene.numerics.output_interval),
+        solver.Schedule(log, interval=scene.numerics.output_interval / 5),
+        solver.Schedule(show, every=1),
+    ]
+    status, message = "complete", ""
+    try:
+        solver.run(state, constants, end_time, schedules, final_callbacks=[lambda s, c: log.close()])
+    except SimulationError as exc:
+        status, message = "failed", str(exc)
+        write_snapshot(state, constants)  # the state that failed, for inspection in ParaView
+    finally:
+        progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound, force=True)
+        progress.close()
+    wall = time.perf_counter() - timing["start"]
+    metadata = _metadata(scene, info, constants, state, wall, timing["first_step"], status, message, end_time)
+    temporary = out_dir / "run.json.tmp"
+    temporary.write_text(json.dumps(metadata, indent=2))
+    os.replace(temporary, out_dir / "run.json")
+    return RunResult(out_dir, status, message, state.step, state.time, wall, metadata)
+
+
+def _metadata(scene, info, c, state, wall, first_step, status, message, end_time) -> dict:
+    nl = state.neighbour_list
+    steps_after_first = max(state.step - 1, 0)
+    loop_seconds = wall - (first_step or 0.0)
+    return {
+        "status": status,
+        "message": message,
+        "wcmps_version": __version__,
+        "scene": scene.name,
+        "scene_source": scene.source,
+        "end_time_s": end_time,
+        "time_reached_s": state.time,
+        "steps": state.step,
+        "wall_seconds": wall,
+        "first_step_seconds_including_jit": first_step,
+        "particle_steps_per_second_after_first": (
+            state.particles.count * steps_after_first / loop_seconds if loop_seconds > 0 else None),
+        "dt_bound_counts": state.bound_counts,
+        "neighbour_builds": state.neighbour_builds,
+        "neighbour_list_overruns": state.neighbour_list_overruns,
+        "wall_collisions": state.wall_collisions,
+        "mean_neighbours_in_list": nl.mean_neighbours if nl is not None else None,
+        "particles": asdict(info) | {"total": info.total},
+        "particles_now": state.particles.count,
+        "removed_through_orifice": state.removed_count,
+        "lattice": {"n0": c.n0, "lambda_m2": c.laplacian_lambda, "re_m": c.re, "l0_m": c.l0},
+        "sound_speed_m_per_s": c.c0,
+        "numerics": {k: v for k, v in asdict(scene.numerics).items()},
+        "material": {"density": scene.material.density, "rheology": scene.material.rheology,
+                     **dict(scene.material.parameters)},
+        "threads": numba.get_num_threads(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+    }

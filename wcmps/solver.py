@@ -1,0 +1,385 @@
+"""The WC-MPS time step (METHOD.md section 7, Eqs. 20-21) and the driver loop.
+
+``step(state, constants)`` advances the particles by one predictor-corrector step; ``run``
+is a plain loop calling it and then the scheduled callbacks (writers, progress, safety checks).
+Boundary particles never move (no-slip walls: wall and ghost velocities stay zero).
+"""
+
+from __future__ import annotations
+
+import math
+import time as wallclock
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from . import boundaries, eos, neighbours, operators, rheology
+from .errors import SimulationError
+from .geometry import boundary_rows
+from .kernel import lattice_constants
+from .particles import FLUID, GHOST, Particles, remove
+from .scene import Scene
+
+DIMENSION = 2
+
+
+@dataclass(frozen=True)
+class Constants:
+    """Everything a step needs that does not change during a run (SI units)."""
+
+    l0: float
+    re: float
+    n0: float
+    laplacian_lambda: float  # m^2, Eq. 8
+    rho0: float
+    c0: float
+    beta: float
+    alpha: float
+    cfl: float
+    body_force_factor: float
+    viscous_factor: float
+    gravity: tuple[float, float]
+    skin: float  # m
+    max_compression: float
+    particle_mass: float  # kg per metre of depth, rho0 l0^2
+    rheology_name: str
+    viscosity: rheology.ViscosityFunction
+    needs_strain_rate: bool
+    needs_mech_pressure: bool
+    container: tuple[float, float]  # width, height, m
+    walls: tuple[str, ...]
+    boundary_thickness: float  # m
+    orifice: object  # scene.Orifice or None
+
+    @staticmethod
+    def from_scene(scene: Scene) -> "Constants":
+        num = scene.numerics
+        lattice = lattice_constants(num.l0, num.re, DIMENSION)
+        model = rheology.MODELS[scene.material.rheology]
+        return Constants(
+            l0=num.l0, re=num.re, n0=lattice.n0, laplacian_lambda=lattice.laplacian_lambda,
+            rho0=scene.material.density, c0=num.sound_speed, beta=num.beta, alpha=num.alpha,
+            cfl=num.cfl, body_force_factor=num.body_force_factor, viscous_factor=num.viscous_factor,
+            gravity=num.gravity, skin=num.neighbour_skin * num.l0, max_compression=num.max_compression,
+            particle_mass=scene.material.density * num.l0**2, rheology_name=model.name,
+            viscosity=model.bind(scene.material.parameters), needs_strain_rate=model.needs_strain_rate,
+            needs_mech_pressure=model.needs_mech_pressure,
+            container=(scene.geometry.width, scene.geometry.height), walls=scene.geometry.walls,
+            boundary_thickness=boundary_rows(num.l0, num.re) * num.l0, orifice=scene.geometry.orifice,
+        )
+
+
+@dataclass
+class State:
+    """What changes: the particles, the clock and the bookkeeping of the last step."""
+
+    particles: Particles
+    time: float = 0.0
+    step: int = 0
+    neighbour_list: neighbours.NeighbourList | None = None
+    neighbour_builds: int = 0
+    last_dt: float = 0.0
+    last_bound: str = ""
+    bound_counts: dict[str, int] = field(default_factory=dict)
+    neighbour_list_overruns: int = 0
+    wall_collisions: int = 0  # particle-wall corrections (boundaries.cross_walls)
+    escaped_id: int = -1  # id of a particle that crossed a whole wall, -1 if none
+    removed_count: int = 0  # particles that left through the orifice
+    removed_ids: list[np.ndarray] = field(default_factory=list)
+    orifice_open: bool = False
+
+
+# ------------------------------------------------------------------ time-step size
+
+def time_step_bounds(state: State, c: Constants, speed: float | None = None) -> dict[str, float]:
+    """Eq. 21 and companions, in s:
+
+    cfl:        C l0 / (c0 + |u|max)
+    body_force: f sqrt(l0 / |g|)   (a particle starting at rest moves < l0 f^2 / 2 per step)
+    viscous:    f rho0 lambda / (2 d mu_max): explicit diffusion of velocity by the Laplacian of
+                Eq. 7 is u_i += dt 2 d mu/(rho0 lambda n0) sum_j (u_j - u_i) W_ij, whose amplification
+                factor stays in [0, 1] when dt 2 d mu / (rho0 lambda) <= 1 (sum_j W_ij ~ n0).
+    """
+    p = state.particles
+    start = p.first_fluid
+    speed = max_speed(p) if speed is None else speed
+    bounds = {"cfl": c.cfl * c.l0 / (c.c0 + speed)}
+    g = math.hypot(*c.gravity)
+    if g > 0:
+        bounds["body_force"] = c.body_force_factor * math.sqrt(c.l0 / g)
+    mu_max = float(p.viscosity[start:].max()) if p.count > start else 0.0
+    if mu_max > 0:
+        bounds["viscous"] = c.viscous_factor * c.rho0 * c.laplacian_lambda / (2 * DIMENSION * mu_max)
+    return bounds
+
+
+def choose_dt(state: State, c: Constants, next_event: float, speed: float | None = None) -> tuple[float, str]:
+    """The smallest bound, shortened to land exactly on ``next_event`` (an output time)."""
+    bounds = time_step_bounds(state, c, speed)
+    bound = min(bounds, key=bounds.get)
+    dt = bounds[bound]
+    remaining = next_event - state.time
+    if 0 < remaining <= dt * (1 + 1e-9):
+        return remaining, bound
+    if dt < remaining < 2 * dt:
+        return remaining / 2, bound  # two equal steps instead of one full and one sliver
+    return dt, bound
+
+
+# ------------------------------------------------------------------ neighbour list
+
+def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float | None = None) -> neighbours.NeighbourList:
+    """Rebuild the Verlet list (radius re + skin) unless every particle will still be within half
+    the skin of where it was at the last build when this step ends: its displacement so far plus
+    1.5 dt |u|max (the 0.5 covers the velocity change within one CFL-limited step). Two
+    particles then approach by less than the skin, so no pair closer than re is missing;
+    ``check_neighbour_list`` verifies this after the step."""
+    p = state.particles
+    nl = state.neighbour_list
+    if nl is not None and nl.offsets.shape[0] == p.count + 1:
+        moved = neighbours.max_displacement(p.position, nl.reference_positions, p.first_fluid)
+        speed = max_speed(p) if speed is None else speed
+        if moved + 1.5 * dt_hint * speed < 0.5 * c.skin:
+            return nl
+    nl = neighbours.build(p.position, c.re + c.skin)
+    state.neighbour_list = nl
+    state.neighbour_builds += 1
+    return nl
+
+
+def check_neighbour_list(state: State, c: Constants) -> None:
+    """Count steps that ended with a particle farther than skin/2 from its position at the last
+    build (the list may then miss a pair); reported in run.json, expected to stay 0."""
+    p = state.particles
+    nl = state.neighbour_list
+    if nl is not None and nl.offsets.shape[0] == p.count + 1:
+        if neighbours.max_displacement(p.position, nl.reference_positions, p.first_fluid) > 0.5 * c.skin:
+            state.neighbour_list_overruns += 1
+
+
+def max_speed(p: Particles) -> float:
+    """Largest fluid speed |u| (m/s)."""
+    start = p.first_fluid
+    if p.count == start:
+        return 0.0
+    return float(np.sqrt((p.velocity[start:] ** 2).sum(axis=1).max()))
+
+
+# ------------------------------------------------------------------ the step
+
+def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool) -> None:
+    """Section 5 / step 1 of section 7: strain rate, mechanical pressure, effective viscosity."""
+    p = state.particles
+    start, stop = p.first_fluid, p.count
+    if with_strain_rate or c.needs_strain_rate:
+        tensor = np.empty((p.count, 3))
+        operators.strain_rate(p.position, p.velocity, nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION,
+                              start, stop, tensor, p.strain_rate)
+    mech = np.zeros(p.count)
+    if c.needs_mech_pressure:
+        operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, start, stop, mech)
+    c.viscosity(p.strain_rate[start:], mech[start:], p.viscosity[start:])
+
+
+def step(state: State, c: Constants, next_event: float = math.inf, with_strain_rate: bool = False) -> float:
+    """One predictor-corrector step (Eq. 20). Returns dt (s).
+
+    1. viscosity; 2. predictor u* = u + dt (g + (div tau - (1 - alpha) grad p^n) / rho0),
+    r* = r + dt u*, n*; 3. p^{n+1} from n* (Eqs. 9, 19), ghosts from walls;
+    4. corrector u' = -alpha dt grad p^{n+1} / rho0 at r*; u = u* + u', r = r* + dt u'.
+
+    Accelerations divide by rho0, not rho_i = rho0 n_i/n0: in the bulk they differ by the ~1 %
+    of weak compressibility, while at the free surface n_i drops because neighbours are missing,
+    not because the material is rarer, and dividing by it would inflate surface forces.
+    """
+    p = state.particles
+    start, stop = p.first_fluid, p.count
+    is_fluid = p.kind == FLUID
+    if state.step == 0 or state.last_dt == 0.0:
+        # First step: the viscosity (hence the viscous bound) is not known yet.
+        nl = ensure_neighbours(state, c, c.cfl * c.l0 / c.c0)
+        update_viscosity(state, c, nl, with_strain_rate)
+        dt, bound = choose_dt(state, c, next_event)
+    else:
+        speed = max_speed(p)
+        dt, bound = choose_dt(state, c, next_event, speed)
+        nl = ensure_neighbours(state, c, dt, speed)
+        update_viscosity(state, c, nl, with_strain_rate)
+        dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
+
+    force = np.zeros((p.count, 2))
+    operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, nl.offsets, nl.neighbours,
+                            c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop, force)
+    if c.alpha < 1.0:
+        grad = np.zeros((p.count, 2))
+        operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
+                                    DIMENSION, start, stop, grad)
+        force[start:] -= (1.0 - c.alpha) * grad[start:]
+    before = p.position[start:].copy()
+    velocity = p.velocity[start:]
+    velocity += dt * (np.asarray(c.gravity) + force[start:] / c.rho0)
+    p.position[start:] += dt * velocity
+
+    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density)
+    eos.tait_pressure(p.number_density, p.kind, c.n0, c.rho0, c.c0, c.beta, p.pressure)
+    eos.ghost_pressure(p.ghost_wall, p.pressure)
+
+    if c.alpha > 0.0:
+        grad = np.zeros((p.count, 2))
+        operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
+                                    DIMENSION, start, stop, grad)
+        correction = (-c.alpha * dt / c.rho0) * grad[start:]
+        velocity += correction
+        p.position[start:] += dt * correction
+    corrections, through = boundaries.cross_walls(before, p.position[start:], velocity, c.container, c.walls,
+                                                  c.boundary_thickness, c.orifice, state.orifice_open,
+                                                  0.5 * c.l0)
+    state.wall_collisions += corrections
+    if through.any():
+        state.escaped_id = int(p.id[start + np.flatnonzero(through)[0]])
+    check_neighbour_list(state, c)
+
+    state.time += dt
+    state.step += 1
+    state.last_dt = dt
+    state.last_bound = bound
+    state.bound_counts[bound] = state.bound_counts.get(bound, 0) + 1
+    return dt
+
+
+# ------------------------------------------------------------------ orifice
+
+def open_orifice(state: State) -> None:
+    """Delete the plug of boundary particles that closed the orifice."""
+    p = state.particles
+    if p.plug.any():
+        state.particles = remove(p, p.plug)
+        state.neighbour_list = None
+    state.orifice_open = True
+
+
+def outward_distance(position: np.ndarray, c: Constants) -> np.ndarray:
+    """Distance (m) of each point beyond the face of the orifice's wall (positive outside)."""
+    wall = c.orifice.wall
+    if wall == "bottom":
+        return -position[:, 1]
+    if wall == "left":
+        return -position[:, 0]
+    return position[:, 0] - c.container[0]
+
+
+def remove_outflow(state: State, c: Constants) -> int:
+    """Remove fluid particles farther than the removal distance beyond the orifice's wall.
+    Returns how many were removed; their ids are kept in ``state.removed_ids``."""
+    if c.orifice is None or not state.orifice_open:
+        return 0
+    p = state.particles
+    start = p.first_fluid
+    out = np.zeros(p.count, dtype=bool)
+    out[start:] = outward_distance(p.position[start:], c) > c.orifice.removal_distance
+    count = int(out.sum())
+    if count:
+        state.removed_ids.append(p.id[out].copy())
+        state.particles = remove(p, out)
+        state.removed_count += count
+        state.neighbour_list = None
+    return count
+
+
+# ------------------------------------------------------------------ safety checks
+
+def check_health(state: State, c: Constants) -> None:
+    """Stop with a SimulationError naming step, time and cause if the run became unphysical:
+    non-finite values, a fluid particle through a wall, one far outside the container, or a
+    number density above max_compression n0 (no longer weakly compressible)."""
+    p = state.particles
+    start = p.first_fluid
+    where = f"at step {state.step}, t = {state.time:.6g} s"
+    pos = p.position[start:]
+    if not (np.isfinite(pos).all() and np.isfinite(p.velocity[start:]).all()):
+        bad = start + int(np.flatnonzero(~np.isfinite(pos).all(axis=1) | ~np.isfinite(p.velocity[start:]).all(axis=1))[0])
+        raise SimulationError(f"{where}: non-finite position or velocity of particle id {p.id[bad]} "
+                              "(the step is unstable: lower numerics.cfl or raise numerics.sound_speed)")
+    if state.escaped_id >= 0:
+        raise SimulationError(f"{where}: particle id {state.escaped_id} passed through a whole wall in one step "
+                              "(the step is unstable: lower numerics.cfl or raise numerics.sound_speed)")
+    width, height = c.container
+    margin = 2.0 * max(width, height)
+    far = (pos[:, 0] < -margin) | (pos[:, 0] > width + margin) | (pos[:, 1] < -margin) | (pos[:, 1] > height + margin)
+    if far.any():
+        i = start + int(np.flatnonzero(far)[0])
+        raise SimulationError(f"{where}: particle id {p.id[i]} left the domain at "
+                              f"({p.position[i, 0]:.4g}, {p.position[i, 1]:.4g}) m")
+    if p.count > start:
+        ratio = float(p.number_density[start:].max()) / c.n0
+        if ratio > c.max_compression:
+            raise SimulationError(f"{where}: number density reached {ratio:.3f} n0 > numerics.max_compression "
+                                  f"= {c.max_compression:g} (raise numerics.sound_speed or lower numerics.cfl)")
+
+
+# ------------------------------------------------------------------ driver
+
+class Callback(Protocol):
+    def __call__(self, state: State, constants: Constants) -> None: ...
+
+
+@dataclass
+class Schedule:
+    """A callback and when it runs: every ``every`` steps, or at each multiple of ``interval`` s
+    of simulated time (the step lands on those times exactly), or at the end only."""
+
+    callback: Callable[[State, Constants], None]
+    interval: float | None = None
+    every: int | None = None
+    next_time: float = 0.0
+
+
+def initialise(state: State, c: Constants) -> None:
+    """Number density and pressure of the initial configuration (before the first step)."""
+    p = state.particles
+    nl = ensure_neighbours(state, c, 0.0)
+    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, p.count, p.number_density)
+    eos.tait_pressure(p.number_density, p.kind, c.n0, c.rho0, c.c0, c.beta, p.pressure)
+    eos.ghost_pressure(p.ghost_wall, p.pressure)
+    if c.orifice is not None and c.orifice.open_time <= state.time:
+        state.orifice_open = True
+
+
+def run(state: State, c: Constants, end_time: float, schedules: list[Schedule],
+        final_callbacks: list[Callable[[State, Constants], None]] = ()) -> State:
+    """Advance to ``end_time``, running the schedules after each step (and at t = start).
+
+    A SimulationError from a step or a safety check propagates after the final callbacks have
+    run, so that what was written so far is closed properly.
+    """
+    initialise(state, c)
+    for s in schedules:
+        if s.interval is not None:
+            s.next_time = state.time
+            s.callback(state, c)
+            s.next_time += s.interval
+    try:
+        while state.time < end_time * (1 - 1e-12):
+            if (c.orifice is not None and not state.orifice_open and state.time >= c.orifice.open_time * (1 - 1e-12)):
+                open_orifice(state)
+            next_event = min([end_time] + [s.next_time for s in schedules if s.interval is not None]
+                             + ([c.orifice.open_time] if c.orifice is not None and not state.orifice_open else []))
+            due_output = any(s.interval is not None and s.next_time <= next_event for s in schedules)
+            step(state, c, next_event, with_strain_rate=due_output)
+            remove_outflow(state, c)
+            check_health(state, c)
+            for s in schedules:
+                if s.every is not None and state.step % s.every == 0:
+                    s.callback(state, c)
+                elif s.interval is not None and state.time >= s.next_time * (1 - 1e-9):
+                    s.callback(state, c)
+                    s.next_time += s.interval
+    finally:
+        for callback in final_callbacks:
+            callback(state, c)
+    return state
+
+
+def new_state(particles: Particles) -> State:
+    return State(particles=particles)
