@@ -1,0 +1,80 @@
+"""Hydrostatic tank: after settling, pressure against depth is rho g h; nothing crosses a wall;
+kinetic energy decays.
+
+400 particles (20 x 20, l0 = 5 mm) of a viscous water-like material (rho = 1000 kg/m^3,
+mu = 0.5 Pa s, so that the start-up sloshing is damped within the 1 s run) start at rest on the
+lattice with p = 0 and settle under gravity.
+
+Tolerance of the pressure profile: in WC-MPS the density is rho0 n/n0, so the hydrostatic state
+compresses the column by g H / c0^2 ~ 0.5 % at the bed (c0 = 14 m/s, H = 0.1 m), and a settled,
+slightly disordered packing has a number density that differs from the lattice's n0 by about
+1 %; both shift the pressure by ~1 % of rho g H. Measured: bin means within 2 % of rho g h. We
+allow 3 % of rho g H for each 1-cm bin below the free-surface rows. The top rows are excluded:
+Eq. 19 sets p = 0 on particles with n <= beta n0, i.e. within about one l0 of the surface.
+"""
+
+import numpy as np
+import pytest
+
+from wcmps import geometry, solver
+from tests.helpers import tank_scene
+
+RHO, G, DEPTH, L0 = 1000.0, 9.81, 0.1, 0.005
+
+
+@pytest.fixture(scope="module")
+def settled():
+    scene = tank_scene(width=0.1, height=0.15, depth=DEPTH, l0=L0, viscosity=0.5, end_time=1.0)
+    particles, _ = geometry.build(scene)
+    c = solver.Constants.from_scene(scene)
+    state = solver.new_state(particles)
+    record = {"energy": [], "lowest": np.inf, "leftmost": np.inf, "rightmost": -np.inf}
+
+    def watch(state, c):
+        p = state.particles
+        fluid = slice(p.first_fluid, None)
+        record["energy"].append((state.time, 0.5 * c.particle_mass * float((p.velocity[fluid] ** 2).sum())))
+        record["lowest"] = min(record["lowest"], float(p.position[fluid, 1].min()))
+        record["leftmost"] = min(record["leftmost"], float(p.position[fluid, 0].min()))
+        record["rightmost"] = max(record["rightmost"], float(p.position[fluid, 0].max()))
+
+    solver.run(state, c, 1.0, [solver.Schedule(watch, every=1)])
+    return state, c, record
+
+
+def test_pressure_is_hydrostatic(settled):
+    state, c, _ = settled
+    p = state.particles
+    y = p.position[p.first_fluid:, 1]
+    pressure = p.pressure[p.first_fluid:]
+    surface = y.max() + 0.5 * L0  # top row plus half a spacing: the free surface
+    scale = RHO * G * surface
+    edges = np.arange(0.0, surface - 2 * L0, 0.01)
+    assert edges.size >= 7
+    for low, high in zip(edges[:-1], edges[1:]):
+        rows = (y >= low) & (y < high)
+        expected = RHO * G * (surface - y[rows]).mean()
+        assert abs(pressure[rows].mean() - expected) < 0.03 * scale, (low, pressure[rows].mean(), expected)
+
+
+def test_no_particle_crosses_a_wall(settled):
+    state, _, record = settled
+    assert record["lowest"] > 0.0
+    assert record["leftmost"] > 0.0
+    assert record["rightmost"] < 0.1
+    assert state.wall_collisions == 0  # the wall pressure alone kept the material out
+
+
+def test_kinetic_energy_decays(settled):
+    _, _, record = settled
+    time, energy = np.array(record["energy"]).T
+    peak = energy.max()
+    assert time[energy.argmax()] < 0.2  # the start-up transient
+    late = energy[time > 0.8]
+    assert late.max() < 0.1 * peak  # measured ~0.05: viscous damping of the sloshing
+    assert late.mean() < energy[(time > 0.2) & (time < 0.4)].mean()
+
+
+def test_mass_is_conserved(settled):
+    state, _, _ = settled
+    assert state.particles.fluid_count == 400
