@@ -43,14 +43,15 @@ def particles_to_mesh(particles: Particles) -> meshio.Mesh:
     return meshio.Mesh(points, cells, point_data=point_data)
 
 
-def write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
+def write_pvd(path: str | Path, entries: list[tuple[float, str]]) -> None:
     """Write a ParaView collection listing (time, relative file name) pairs, atomically."""
+    path = Path(path)
     root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
     collection = ET.SubElement(root, "Collection")
     for t, name in entries:
         ET.SubElement(collection, "DataSet", timestep=f"{t:.9g}", group="", part="0", file=name)
     ET.indent(root)
-    temporary = path.with_suffix(".pvd.tmp")
+    temporary = path.with_name(path.name + ".tmp")
     ET.ElementTree(root).write(temporary, xml_declaration=True, encoding="utf-8")
     os.replace(temporary, path)
 
