@@ -15,6 +15,7 @@ requires, so that a Newtonian run does not pay for a strain-rate pass it does no
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
@@ -34,6 +35,7 @@ class Model:
     needs_strain_rate: bool
     needs_mech_pressure: bool
     check: Callable[[Mapping[str, Any]], None] = lambda parameters: None
+    description: str = ""
 
 
 # ---------------------------------------------------------------- Newtonian
@@ -61,4 +63,126 @@ NEWTONIAN = Model(
     needs_mech_pressure=False,
 )
 
-MODELS: dict[str, Model] = {NEWTONIAN.name: NEWTONIAN}
+# ---------------------------------------------------------------- granular (section 5)
+#
+# Shear-rate convention (METHOD.md section 5): gamma_dot = 2 ||E|| with ||E|| = sqrt(E:E/2), so
+# simple shear at rate gamma_dot has gamma_dot = du/dy, and every law below is written in
+# gamma_dot: tau = tau_y + K gamma_dot^N with K = mu0 is the textbook Herschel-Bulkley law.
+# (The paper prints ||E||^(N-1) in Eqs. 10 and 13 but (2||E||)^(N-1) in Eq. 12; we use
+# gamma_dot throughout, and the analytic tests use the same.)
+
+MOHR_COULOMB = 0
+DRUCKER_PRAGER_PLANE_STRAIN = 1
+YIELD_CRITERIA = {"mohr_coulomb": MOHR_COULOMB, "drucker_prager_plane_strain": DRUCKER_PRAGER_PLANE_STRAIN}
+
+
+@njit(inline="always", cache=True)
+def yield_stress(mech_pressure, friction_angle, cohesion, criterion):
+    """Pressure-dependent yield stress (Pa) from the smoothed pressure p_mech >= 0 (Eq. 16).
+
+    Mohr-Coulomb (Eq. 11): tau_y = C cos(phi) + p sin(phi).
+    Drucker-Prager matched to Mohr-Coulomb in plane strain (Drucker & Prager 1952):
+        tau_y = 3 (C + p tan(phi)) / sqrt(9 + 12 tan(phi)^2),
+    the sqrt(J2) at yield of the plane-strain match.
+    """
+    if criterion == 0:
+        return cohesion * math.cos(friction_angle) + mech_pressure * math.sin(friction_angle)
+    t = math.tan(friction_angle)
+    return 3.0 * (cohesion + mech_pressure * t) / math.sqrt(9.0 + 12.0 * t * t)
+
+
+@njit(inline="always", cache=True)
+def power_law_viscosity(consistency, power_index, shear_rate, cap):
+    """mu0 gamma_dot^(N-1), finite for gamma_dot -> 0 (the cap) whatever N."""
+    if shear_rate <= 0.0:
+        return cap if power_index < 1.0 else (consistency if power_index == 1.0 else 0.0)
+    return consistency * shear_rate ** (power_index - 1.0)
+
+
+@njit(parallel=True, cache=True)
+def _herschel_bulkley_exp(strain_rate, mech_pressure, consistency, power_index, growth, friction_angle,
+                          cohesion, criterion, cap, out):
+    """Eq. 13 (Papanastasiou 1987 regularisation), in gamma_dot = 2||E||:
+
+        mu = tau_y (1 - exp(-m gamma_dot)) / gamma_dot + mu0 gamma_dot^(N-1),  capped at mu_max.
+
+    As gamma_dot -> 0 the first term tends to m tau_y (evaluated with expm1 so the limit is exact
+    in floating point) and, for N < 1, the second diverges: mu_max bounds both.
+    """
+    for i in prange(out.shape[0]):
+        rate = 2.0 * strain_rate[i]
+        tau_y = yield_stress(mech_pressure[i], friction_angle, cohesion, criterion)
+        if rate * growth > 1e-12:
+            plastic = -tau_y * math.expm1(-growth * rate) / rate
+        else:
+            plastic = tau_y * growth
+        out[i] = min(plastic + power_law_viscosity(consistency, power_index, rate, cap), cap)
+
+
+@njit(parallel=True, cache=True)
+def _bingham_biviscous(strain_rate, mech_pressure, consistency, power_index, friction_angle, cohesion,
+                       criterion, cap, out):
+    """Eq. 12 (bi-viscous), in gamma_dot = 2||E||: below yield (the stress mu_max gamma_dot that the
+    stiff branch would carry does not exceed tau_y) mu = mu_max; above it
+    mu = tau_y / gamma_dot + mu0 gamma_dot^(N-1)."""
+    for i in prange(out.shape[0]):
+        rate = 2.0 * strain_rate[i]
+        tau_y = yield_stress(mech_pressure[i], friction_angle, cohesion, criterion)
+        if cap * rate <= tau_y:
+            out[i] = cap
+        else:
+            out[i] = tau_y / rate + power_law_viscosity(consistency, power_index, rate, cap)
+
+
+GRANULAR_SCHEMA = {
+    "mu0": Key("float", low=0.0, high=1e6, unit="Pa s^N", doc="consistency K of the power-law term"),
+    "power_index": Key("float", low=0.05, high=2.0, doc="flow index N (N < 1 shear-thinning)"),
+    "friction_angle": Key("float", low=0.0, high=1.5, unit="rad", doc="internal friction angle phi"),
+    "cohesion": Key("float", default=0.0, low=0.0, high=1e7, unit="Pa", doc="cohesion C"),
+    "yield_criterion": Key("str", default="mohr_coulomb", choices=tuple(YIELD_CRITERIA),
+                           doc="tau_y(p): Mohr-Coulomb (Eq. 11) or its plane-strain Drucker-Prager match"),
+    "mu_max": Key("float", low=0.0, low_open=True, high=1e12, unit="Pa s",
+                  doc="upper bound of the effective viscosity (the unyielded plateau)"),
+}
+
+
+def _bind_herschel_bulkley_exp(p: Mapping[str, Any]) -> ViscosityFunction:
+    args = (float(p["mu0"]), float(p["power_index"]), float(p["m"]), float(p["friction_angle"]),
+            float(p["cohesion"]), YIELD_CRITERIA[p["yield_criterion"]], float(p["mu_max"]))
+
+    def viscosity(strain_rate, mech_pressure, out):
+        _herschel_bulkley_exp(strain_rate, mech_pressure, *args, out)
+
+    return viscosity
+
+
+def _bind_bingham_biviscous(p: Mapping[str, Any]) -> ViscosityFunction:
+    args = (float(p["mu0"]), float(p["power_index"]), float(p["friction_angle"]), float(p["cohesion"]),
+            YIELD_CRITERIA[p["yield_criterion"]], float(p["mu_max"]))
+
+    def viscosity(strain_rate, mech_pressure, out):
+        _bingham_biviscous(strain_rate, mech_pressure, *args, out)
+
+    return viscosity
+
+
+HERSCHEL_BULKLEY_EXP = Model(
+    name="herschel_bulkley_exp",
+    schema={**GRANULAR_SCHEMA,
+            "m": Key("float", low=1e-6, high=1e9, unit="s", doc="stress-growth exponent m (Eq. 13)")},
+    bind=_bind_herschel_bulkley_exp,
+    needs_strain_rate=True,
+    needs_mech_pressure=True,
+    description="exponentially regularised Herschel-Bulkley, pressure-dependent yield (Eq. 13)",
+)
+
+BINGHAM_BIVISCOUS = Model(
+    name="bingham_biviscous",
+    schema=dict(GRANULAR_SCHEMA),
+    bind=_bind_bingham_biviscous,
+    needs_strain_rate=True,
+    needs_mech_pressure=True,
+    description="bi-viscous Herschel-Bulkley, mu_max below yield (Eq. 12)",
+)
+
+MODELS: dict[str, Model] = {m.name: m for m in (HERSCHEL_BULKLEY_EXP, BINGHAM_BIVISCOUS, NEWTONIAN)}

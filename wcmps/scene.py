@@ -83,6 +83,12 @@ NUMERICS_SCHEMA = {
                           doc="Verlet skin of the neighbour list in units of l0"),
     "max_compression": Key("float", default=1.3, low=1.01, high=3.0,
                            doc="stop if any n/n0 exceeds this (the flow is no longer weakly compressible)"),
+    "viscosity_treatment": Key("str", default="explicit", choices=("explicit", "implicit"),
+                               doc="explicit: viscous dt bound enforced; implicit: CG solve of Eq. 18 each step"),
+    "implicit_tolerance": Key("float", default=1e-6, low=1e-12, high=1e-2,
+                              doc="relative residual at which the implicit viscous solve stops"),
+    "implicit_max_iterations": Key("int", default=500, low=1, high=100000,
+                                   doc="the implicit solve fails (run stops) after this many iterations"),
 }
 
 
@@ -132,6 +138,9 @@ class Numerics:
     output_interval: float
     neighbour_skin: float
     max_compression: float
+    viscosity_treatment: str
+    implicit_tolerance: float
+    implicit_max_iterations: int
 
     @property
     def re(self) -> float:

@@ -148,6 +148,7 @@ def _metadata(scene, info, c, state, wall, first_step, status, message, end_time
         "neighbour_builds": state.neighbour_builds,
         "neighbour_list_overruns": state.neighbour_list_overruns,
         "wall_collisions": state.wall_collisions,
+        "implicit_viscous_solves": state.implicit_solves.as_dict() if c.implicit_viscosity else None,
         "mean_neighbours_in_list": nl.mean_neighbours if nl is not None else None,
         "particles": asdict(info) | {"total": info.total},
         "particles_now": state.particles.count,

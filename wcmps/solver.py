@@ -14,7 +14,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from . import boundaries, eos, neighbours, operators, rheology
+from . import boundaries, eos, neighbours, operators, rheology, viscous
 from .errors import SimulationError
 from .geometry import boundary_rows
 from .kernel import lattice_constants
@@ -51,6 +51,9 @@ class Constants:
     walls: tuple[str, ...]
     boundary_thickness: float  # m
     orifice: object  # scene.Orifice or None
+    implicit_viscosity: bool
+    implicit_tolerance: float
+    implicit_max_iterations: int
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -67,7 +70,14 @@ class Constants:
             needs_mech_pressure=model.needs_mech_pressure,
             container=(scene.geometry.width, scene.geometry.height), walls=scene.geometry.walls,
             boundary_thickness=boundary_rows(num.l0, num.re) * num.l0, orifice=scene.geometry.orifice,
+            implicit_viscosity=num.viscosity_treatment == "implicit", implicit_tolerance=num.implicit_tolerance,
+            implicit_max_iterations=num.implicit_max_iterations,
         )
+
+    @property
+    def viscous_scale(self) -> float:
+        """4 d / (lambda n0) of Eq. 18, 1/m^2."""
+        return 4.0 * DIMENSION / (self.laplacian_lambda * self.n0)
 
 
 @dataclass
@@ -88,6 +98,7 @@ class State:
     removed_count: int = 0  # particles that left through the orifice
     removed_ids: list[np.ndarray] = field(default_factory=list)
     orifice_open: bool = False
+    implicit_solves: viscous.SolveStats = field(default_factory=viscous.SolveStats)
 
 
 # ------------------------------------------------------------------ time-step size
@@ -97,7 +108,7 @@ def time_step_bounds(state: State, c: Constants, speed: float | None = None) -> 
 
     cfl:        C l0 / (c0 + |u|max)
     body_force: f sqrt(l0 / |g|)   (a particle starting at rest moves < l0 f^2 / 2 per step)
-    viscous:    f rho0 lambda / (2 d mu_max): explicit diffusion of velocity by the Laplacian of
+    viscous:    (explicit treatment only) f rho0 lambda / (2 d mu_max): explicit diffusion of velocity by the Laplacian of
                 Eq. 7 is u_i += dt 2 d mu/(rho0 lambda n0) sum_j (u_j - u_i) W_ij, whose amplification
                 factor stays in [0, 1] when dt 2 d mu / (rho0 lambda) <= 1 (sum_j W_ij ~ n0).
     """
@@ -109,7 +120,7 @@ def time_step_bounds(state: State, c: Constants, speed: float | None = None) -> 
     if g > 0:
         bounds["body_force"] = c.body_force_factor * math.sqrt(c.l0 / g)
     mu_max = float(p.viscosity[start:].max()) if p.count > start else 0.0
-    if mu_max > 0:
+    if mu_max > 0 and not c.implicit_viscosity:
         bounds["viscous"] = c.viscous_factor * c.rho0 * c.laplacian_lambda / (2 * DIMENSION * mu_max)
     return bounds
 
@@ -209,8 +220,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
 
     force = np.zeros((p.count, 2))
-    operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, nl.offsets, nl.neighbours,
-                            c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop, force)
+    if not c.implicit_viscosity:
+        operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, nl.offsets, nl.neighbours,
+                                c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop, force)
     if c.alpha < 1.0:
         grad = np.zeros((p.count, 2))
         operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
@@ -219,6 +231,12 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     before = p.position[start:].copy()
     velocity = p.velocity[start:]
     velocity += dt * (np.asarray(c.gravity) + force[start:] / c.rho0)
+    if c.implicit_viscosity:
+        solved, iterations = viscous.solve(p.velocity, p.velocity, p.position, p.viscosity, is_fluid,
+                                           nl.offsets, nl.neighbours, c.re, c.viscous_scale, dt / c.rho0,
+                                           start, c.implicit_tolerance, c.implicit_max_iterations)
+        velocity[:] = solved[start:]
+        state.implicit_solves.add(iterations)
     p.position[start:] += dt * velocity
 
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density)

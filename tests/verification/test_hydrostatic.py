@@ -22,11 +22,14 @@ from tests.helpers import tank_scene
 RHO, G, DEPTH, L0 = 1000.0, 9.81, 0.1, 0.005
 
 
-@pytest.fixture(scope="module", params=[1.0, 0.5], ids=["alpha=1", "alpha=0.5"])
+@pytest.fixture(scope="module", params=[(1.0, "explicit"), (0.5, "explicit"), (1.0, "implicit")],
+                ids=["alpha=1", "alpha=0.5", "implicit-viscosity"])
 def settled(request):
-    """Both the fully new-time pressure (alpha = 1) and the split of Eq. 20 (alpha = 0.5)."""
+    """The fully new-time pressure (alpha = 1), the split of Eq. 20 (alpha = 0.5), and the
+    implicit viscous step."""
+    alpha, treatment = request.param
     scene = tank_scene(width=0.1, height=0.15, depth=DEPTH, l0=L0, viscosity=0.5, end_time=1.0,
-                       extra_numerics=f"alpha = {request.param}")
+                       extra_numerics=f"alpha = {alpha}\nviscosity_treatment = \"{treatment}\"")
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
