@@ -134,7 +134,8 @@ def build(scene: Scene) -> tuple[Particles, GeometryInfo]:
     band = _boundary_candidates(scene, rows)
     band = band[_solid(band, scene)]
     in_gap = _in_orifice(band, scene)
-    opens_later = scene.geometry.orifice is not None and scene.geometry.orifice.open_time > 0
+    opens_later = scene.geometry.orifice is not None and (scene.geometry.orifice.open_time > 0
+                                                          or scene.settling is not None)
     if not opens_later:
         band, in_gap = band[~in_gap], np.zeros(int((~in_gap).sum()), dtype=bool)
     is_wall = _distance_to_box(band, scene.geometry.width, scene.geometry.height) < 0.6 * l0

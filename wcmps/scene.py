@@ -8,6 +8,7 @@ A scene has these tables (``wcmps run --help`` prints them with ranges and defau
 ``[[block]]``    rectangles of material filled with particles on the l0 lattice
 ``[material]``   density and the rheology, chosen by name with its own parameters
 ``[numerics]``   l0, kernel radius, sound speed, beta, alpha, CFL number, end time, output
+``[settling]``   (optional) settle with the orifice closed before it opens at t = 0
 
 Loading never writes anything; an invalid scene raises :class:`SceneError` with one line.
 """
@@ -49,6 +50,18 @@ ORIFICE_SCHEMA = {
                      doc="the gap is closed by a plug of wall particles until this time"),
     "removal_distance": Key("float_or_auto", default="auto", low=0.0, low_open=True, unit="m",
                             doc="particles this far outside the wall are removed; auto = re + 2 l0"),
+}
+
+SETTLING_SCHEMA = {
+    "min_time": Key("float", default=0.1, low=0.0, high=100.0, unit="s",
+                    doc="settling lasts at least this long (the material starts at rest, so the kinetic "
+                        "energy is low before it has settled; 0.1 s is ~8 acoustic crossings of a 0.29 m fill)"),
+    "max_time": Key("float", default=1.0, low=0.0, low_open=True, high=100.0, unit="s",
+                    doc="longest settling stage before the orifice opens"),
+    "kinetic_energy": Key("float", default=1e-5, low=0.0, low_open=True, unit="J/kg",
+                          doc="settled when the mean kinetic energy per unit mass falls below this"),
+    "check_interval": Key("float", default=0.01, low=0.0, low_open=True, unit="s",
+                          doc="how often the settling criterion is evaluated"),
 }
 
 BLOCK_SCHEMA = {
@@ -149,6 +162,17 @@ class Numerics:
 
 
 @dataclass(frozen=True)
+class Settling:
+    """A stage before t = 0 with the orifice closed, ended when, after ``min_time`` (s), the mean
+    kinetic energy per unit mass drops below ``kinetic_energy`` (J/kg), or after ``max_time``."""
+
+    min_time: float
+    max_time: float
+    kinetic_energy: float
+    check_interval: float
+
+
+@dataclass(frozen=True)
 class Scene:
     name: str
     description: str
@@ -156,6 +180,7 @@ class Scene:
     blocks: tuple[Block, ...]
     material: Material
     numerics: Numerics
+    settling: Settling | None
     raw: Mapping[str, Any]  # the TOML as read, for copying next to the output
     source: str  # path of the file it came from, or "<string>"
 
@@ -204,7 +229,7 @@ def loads(text: str) -> Scene:
 
 
 TOP_LEVEL = {"scene": "table", "geometry": "table", "block": "array of tables",
-             "material": "table", "numerics": "table"}
+             "material": "table", "numerics": "table", "settling": "table"}
 
 
 def from_dict(raw: dict[str, Any], source: str = "<dict>") -> Scene:
@@ -225,8 +250,17 @@ def from_dict(raw: dict[str, Any], source: str = "<dict>") -> Scene:
     geometry = _geometry(raw["geometry"], numerics_values)
     blocks = tuple(_block(i, table, geometry, numerics_values["l0"]) for i, table in enumerate(raw["block"]))
     numerics = _numerics(numerics_values, geometry, blocks)
+    settling = None
+    if "settling" in raw:
+        settling = Settling(**check_table("settling", raw["settling"], SETTLING_SCHEMA))
+        if settling.min_time > settling.max_time:
+            raise SceneError(f"settling.min_time = {settling.min_time:g} s must be at most "
+                             f"settling.max_time = {settling.max_time:g} s")
+        if geometry.orifice is None:
+            raise SceneError("[settling] needs a [geometry.orifice] to keep closed while the material settles")
     return Scene(name=head["name"], description=head["description"], geometry=geometry,
-                 blocks=blocks, material=material, numerics=numerics, raw=_freeze(raw), source=source)
+                 blocks=blocks, material=material, numerics=numerics, settling=settling,
+                 raw=_freeze(raw), source=source)
 
 
 def _material(table: Any) -> Material:
@@ -330,7 +364,8 @@ def help_text() -> str:
     parts = []
     for title, schema in (("[scene]", SCENE_SCHEMA), ("[geometry]", GEOMETRY_SCHEMA),
                           ("[geometry.orifice] (optional)", ORIFICE_SCHEMA), ("[[block]]", BLOCK_SCHEMA),
-                          ("[material]", MATERIAL_SCHEMA), ("[numerics]", NUMERICS_SCHEMA)):
+                          ("[material]", MATERIAL_SCHEMA), ("[numerics]", NUMERICS_SCHEMA),
+                          ("[settling] (optional)", SETTLING_SCHEMA)):
         parts.append(title)
         parts.extend("  " + line for line in describe(schema))
     for name, model in rheology.MODELS.items():

@@ -78,6 +78,35 @@ def prepare_output(out_dir: Path) -> None:
     shutil.rmtree(out_dir / "vtk", ignore_errors=True)
 
 
+def settle(state: solver.State, c: solver.Constants, settling, show_progress: bool, name: str) -> dict:
+    """The settling stage: run with the orifice closed until the mean kinetic energy per unit mass
+    is below the threshold (checked every check_interval) or max_time has passed; then reset the
+    clock so that the discharge starts at t = 0. Returns what happened, for run.json."""
+    progress = Progress(settling.max_time, label=f"{name} settling ", enabled=show_progress)
+    history = []
+
+    def check(state, c):
+        energy = solver.kinetic_energy_per_mass(state)
+        history.append((state.time, energy))
+        if state.time >= settling.min_time * (1 - 1e-9) and energy < settling.kinetic_energy:
+            state.stop_requested = True
+
+    def show(state, c):
+        progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound)
+
+    solver.run(state, c, settling.max_time, [solver.Schedule(check, interval=settling.check_interval),
+                                             solver.Schedule(show, every=1)], orifice_may_open=False)
+    progress.close()
+    result = {"settled": bool(history) and history[-1][1] < settling.kinetic_energy
+              and state.time >= settling.min_time * (1 - 1e-9),
+              "time_s": state.time, "steps": state.step, "kinetic_energy_per_mass_J_per_kg": history[-1][1],
+              "threshold_J_per_kg": settling.kinetic_energy,
+              "history": [[round(t, 6), e] for t, e in history]}
+    state.time = 0.0
+    state.stop_requested = False
+    return result
+
+
 def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end_time: float | None = None,
               write_vtk: bool = True) -> RunResult:
     """Build the particles of ``scene``, run it to ``end_time`` (default: the scene's) and write
@@ -94,15 +123,13 @@ def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end
     writer = SeriesWriter(out_dir / "vtk", "particles")
     log = DischargeLog(out_dir / "discharge.csv")
     progress = Progress(end_time, label=f"{scene.name} ", enabled=show_progress)
-    timing = {"start": time.perf_counter(), "first_step": None}
+    started = time.perf_counter()
 
     def write_snapshot(state, c):
         if write_vtk:
             writer.write(state.time, state.particles)
 
     def show(state, c):
-        if timing["first_step"] is None:
-            timing["first_step"] = time.perf_counter() - timing["start"]
         progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound)
 
     schedules = [
@@ -111,7 +138,10 @@ def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end
         solver.Schedule(show, every=1),
     ]
     status, message = "complete", ""
+    settling = None
     try:
+        if scene.settling is not None:
+            settling = settle(state, constants, scene.settling, show_progress, scene.name)
         solver.run(state, constants, end_time, schedules, final_callbacks=[lambda s, c: log.close()])
     except SimulationError as exc:
         status, message = "failed", str(exc)
@@ -119,18 +149,19 @@ def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end
     finally:
         progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound, force=True)
         progress.close()
-    wall = time.perf_counter() - timing["start"]
-    metadata = _metadata(scene, info, constants, state, wall, timing["first_step"], status, message, end_time)
+    wall = time.perf_counter() - started
+    metadata = _metadata(scene, info, constants, state, wall, status, message, end_time)
+    metadata["settling"] = settling
     temporary = out_dir / "run.json.tmp"
     temporary.write_text(json.dumps(metadata, indent=2))
     os.replace(temporary, out_dir / "run.json")
     return RunResult(out_dir, status, message, state.step, state.time, wall, metadata)
 
 
-def _metadata(scene, info, c, state, wall, first_step, status, message, end_time) -> dict:
+def _metadata(scene, info, c, state, wall, status, message, end_time) -> dict:
     nl = state.neighbour_list
-    steps_after_first = max(state.step - 1, 0)
-    loop_seconds = wall - (first_step or 0.0)
+    first_step = state.first_step_seconds or 0.0
+    loop_seconds = wall - first_step  # includes output writing and callbacks
     return {
         "status": status,
         "message": message,
@@ -143,7 +174,7 @@ def _metadata(scene, info, c, state, wall, first_step, status, message, end_time
         "wall_seconds": wall,
         "first_step_seconds_including_jit": first_step,
         "particle_steps_per_second_after_first": (
-            state.particles.count * steps_after_first / loop_seconds if loop_seconds > 0 else None),
+            state.particle_steps / loop_seconds if loop_seconds > 0 and state.step > 1 else None),
         "dt_bound_counts": state.bound_counts,
         "neighbour_builds": state.neighbour_builds,
         "neighbour_list_overruns": state.neighbour_list_overruns,

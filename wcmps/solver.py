@@ -99,6 +99,9 @@ class State:
     removed_ids: list[np.ndarray] = field(default_factory=list)
     orifice_open: bool = False
     implicit_solves: viscous.SolveStats = field(default_factory=viscous.SolveStats)
+    stop_requested: bool = False
+    particle_steps: int = 0  # sum over steps of the particle count (throughput)
+    first_step_seconds: float | None = None  # wall time of the first step (JIT compile or cache load)
 
 
 # ------------------------------------------------------------------ time-step size
@@ -260,6 +263,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
 
     state.time += dt
     state.step += 1
+    state.particle_steps += p.count
     state.last_dt = dt
     state.last_bound = bound
     state.bound_counts[bound] = state.bound_counts.get(bound, 0) + 1
@@ -360,17 +364,21 @@ def initialise(state: State, c: Constants) -> None:
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, p.count, p.number_density)
     eos.tait_pressure(p.number_density, p.kind, c.n0, c.rho0, c.c0, c.beta, p.pressure)
     eos.ghost_pressure(p.ghost_wall, p.pressure)
-    if c.orifice is not None and c.orifice.open_time <= state.time:
-        state.orifice_open = True
+    if c.orifice is not None and not p.plug.any():
+        state.orifice_open = True  # built open: there is no plug to remove
 
 
 def run(state: State, c: Constants, end_time: float, schedules: list[Schedule],
-        final_callbacks: list[Callable[[State, Constants], None]] = ()) -> State:
+        final_callbacks: list[Callable[[State, Constants], None]] = (), orifice_may_open: bool = True) -> State:
     """Advance to ``end_time``, running the schedules after each step (and at t = start).
+    A callback may end the run early by setting ``state.stop_requested``.
+    ``orifice_may_open=False`` keeps the plug in place (a settling stage).
 
     A SimulationError from a step or a safety check propagates after the final callbacks have
     run, so that what was written so far is closed properly.
     """
+    state.stop_requested = False
+    opening = c.orifice is not None and orifice_may_open
     initialise(state, c)
     for s in schedules:
         if s.interval is not None:
@@ -378,13 +386,16 @@ def run(state: State, c: Constants, end_time: float, schedules: list[Schedule],
             s.callback(state, c)
             s.next_time += s.interval
     try:
-        while state.time < end_time * (1 - 1e-12):
-            if (c.orifice is not None and not state.orifice_open and state.time >= c.orifice.open_time * (1 - 1e-12)):
+        while state.time < end_time * (1 - 1e-12) and not state.stop_requested:
+            if opening and not state.orifice_open and state.time >= c.orifice.open_time * (1 - 1e-12):
                 open_orifice(state)
             next_event = min([end_time] + [s.next_time for s in schedules if s.interval is not None]
-                             + ([c.orifice.open_time] if c.orifice is not None and not state.orifice_open else []))
+                             + ([c.orifice.open_time] if opening and not state.orifice_open else []))
             due_output = any(s.interval is not None and s.next_time <= next_event for s in schedules)
+            started = wallclock.perf_counter()
             step(state, c, next_event, with_strain_rate=due_output)
+            if state.first_step_seconds is None:
+                state.first_step_seconds = wallclock.perf_counter() - started
             remove_outflow(state, c)
             check_health(state, c)
             for s in schedules:
@@ -397,6 +408,15 @@ def run(state: State, c: Constants, end_time: float, schedules: list[Schedule],
         for callback in final_callbacks:
             callback(state, c)
     return state
+
+
+def kinetic_energy_per_mass(state: State) -> float:
+    """Mean kinetic energy per unit mass of the fluid particles, |u|^2 / 2 averaged (J/kg)."""
+    p = state.particles
+    start = p.first_fluid
+    if p.count == start:
+        return 0.0
+    return float(0.5 * (p.velocity[start:] ** 2).sum(axis=1).mean())
 
 
 def new_state(particles: Particles) -> State:

@@ -85,6 +85,77 @@ class SolveStats:
                 "max_iterations": self.max_iterations}
 
 
+@njit(parallel=True, cache=True)
+def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, factor, start, tolerance, max_iterations):
+    """Jacobi-preconditioned CG on rows [start, N) for both velocity components at once (two
+    independent recurrences sharing the matrix). u: (N, 2) initial guess, overwritten.
+    Returns the iterations taken, or -1 if max_iterations passed without convergence."""
+    n = rhs.shape[0]
+    residual = np.zeros((n, 2))
+    direction = np.zeros((n, 2))
+    product = np.zeros((n, 2))
+    z = np.zeros((n, 2))
+    inverse_diagonal = np.zeros(n)
+    apply_matrix(u, coefficient, diagonal, offsets, neighbours, factor, start, n, product)
+    rhs_x = 0.0
+    rhs_y = 0.0
+    for i in prange(start, n):
+        inverse_diagonal[i] = 1.0 / (1.0 + factor * diagonal[i])
+        residual[i, 0] = rhs[i, 0] - product[i, 0]
+        residual[i, 1] = rhs[i, 1] - product[i, 1]
+        z[i, 0] = inverse_diagonal[i] * residual[i, 0]
+        z[i, 1] = inverse_diagonal[i] * residual[i, 1]
+        direction[i, 0] = z[i, 0]
+        direction[i, 1] = z[i, 1]
+        rhs_x += rhs[i, 0] * rhs[i, 0]
+        rhs_y += rhs[i, 1] * rhs[i, 1]
+    target_x = tolerance * tolerance * max(rhs_x, 1e-60)
+    target_y = tolerance * tolerance * max(rhs_y, 1e-60)
+    rz_x = 0.0
+    rz_y = 0.0
+    res_x = 0.0
+    res_y = 0.0
+    for i in prange(start, n):
+        rz_x += residual[i, 0] * z[i, 0]
+        rz_y += residual[i, 1] * z[i, 1]
+        res_x += residual[i, 0] * residual[i, 0]
+        res_y += residual[i, 1] * residual[i, 1]
+    for iteration in range(max_iterations + 1):
+        if res_x <= target_x and res_y <= target_y:
+            return iteration
+        apply_matrix(direction, coefficient, diagonal, offsets, neighbours, factor, start, n, product)
+        curv_x = 0.0
+        curv_y = 0.0
+        for i in prange(start, n):
+            curv_x += direction[i, 0] * product[i, 0]
+            curv_y += direction[i, 1] * product[i, 1]
+        step_x = rz_x / curv_x if curv_x > 0.0 else 0.0
+        step_y = rz_y / curv_y if curv_y > 0.0 else 0.0
+        new_rz_x = 0.0
+        new_rz_y = 0.0
+        res_x = 0.0
+        res_y = 0.0
+        for i in prange(start, n):
+            u[i, 0] += step_x * direction[i, 0]
+            u[i, 1] += step_y * direction[i, 1]
+            residual[i, 0] -= step_x * product[i, 0]
+            residual[i, 1] -= step_y * product[i, 1]
+            z[i, 0] = inverse_diagonal[i] * residual[i, 0]
+            z[i, 1] = inverse_diagonal[i] * residual[i, 1]
+            new_rz_x += residual[i, 0] * z[i, 0]
+            new_rz_y += residual[i, 1] * z[i, 1]
+            res_x += residual[i, 0] * residual[i, 0]
+            res_y += residual[i, 1] * residual[i, 1]
+        beta_x = new_rz_x / rz_x if rz_x > 0.0 else 0.0
+        beta_y = new_rz_y / rz_y if rz_y > 0.0 else 0.0
+        rz_x = new_rz_x
+        rz_y = new_rz_y
+        for i in prange(start, n):
+            direction[i, 0] = z[i, 0] + beta_x * direction[i, 0]
+            direction[i, 1] = z[i, 1] + beta_y * direction[i, 1]
+    return -1
+
+
 def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, offsets, neighbours, re: float,
           scale: float, factor: float, start: int, tolerance: float, max_iterations: int) -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by Jacobi-preconditioned CG.
@@ -97,31 +168,11 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, off
     coefficient = np.zeros(neighbours.shape[0])
     diagonal = np.zeros(n)
     pair_coefficients(position, viscosity, is_fluid, offsets, neighbours, re, scale, start, n, coefficient, diagonal)
-    inverse_diagonal = np.zeros((n, 1))
-    inverse_diagonal[start:, 0] = 1.0 / (1.0 + factor * diagonal[start:])
-
-    u = guess.copy()
+    u = np.ascontiguousarray(guess, dtype=np.float64).copy()
     u[:start] = 0.0
-    product = np.zeros_like(rhs)
-    apply_matrix(u, coefficient, diagonal, offsets, neighbours, factor, start, n, product)
-    residual = np.zeros_like(rhs)
-    residual[start:] = rhs[start:] - product[start:]
-    target = tolerance * np.maximum(np.linalg.norm(rhs[start:], axis=0), 1e-30)
-    z = inverse_diagonal * residual
-    direction = z.copy()
-    rz = (residual * z).sum(axis=0)
-    for iteration in range(max_iterations + 1):
-        if np.all(np.linalg.norm(residual[start:], axis=0) <= target):
-            return u, iteration
-        apply_matrix(direction, coefficient, diagonal, offsets, neighbours, factor, start, n, product)
-        curvature = (direction[start:] * product[start:]).sum(axis=0)
-        step = np.where(curvature > 0, rz / np.where(curvature > 0, curvature, 1.0), 0.0)
-        u[start:] += step * direction[start:]
-        residual[start:] -= step * product[start:]
-        z = inverse_diagonal * residual
-        rz_new = (residual * z).sum(axis=0)
-        beta = np.where(rz > 0, rz_new / np.where(rz > 0, rz, 1.0), 0.0)
-        direction[start:] = z[start:] + beta * direction[start:]
-        rz = rz_new
-    raise SimulationError(f"the implicit viscous solve did not converge in {max_iterations} iterations "
-                          "(lower material.mu_max or numerics.cfl)")
+    iterations = _conjugate_gradient(np.ascontiguousarray(rhs), u, coefficient, diagonal, offsets, neighbours,
+                                     factor, start, tolerance, max_iterations)
+    if iterations < 0:
+        raise SimulationError(f"the implicit viscous solve did not converge in {max_iterations} iterations "
+                              "(lower material.mu_max or numerics.cfl)")
+    return u, iterations
