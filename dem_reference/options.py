@@ -93,6 +93,10 @@ DEM_OPTION_KEYS: dict[str, OptionKey] = {
     "coarse_grain_spacing": OptionKey(
         "float", 1.0, 0.1, 10.0, "grain diameters",
         doc="cell size of the regular grid the fields are coarse-grained onto"),
+    "grain_diameter": OptionKey("float", 0.002, 1e-4, 0.05, "m", doc="sphere diameter (Table 1: 2 mm)"),
+    "wall_friction_angle": OptionKey(
+        "float", 0.17, 0.0, 1.5, "rad", doc="grain-wall friction angle (Table 1), for side, front and back walls"),
+    "bed_friction_angle": OptionKey("float", 0.17, 0.0, 1.5, "rad", doc="grain-bed friction angle (Table 1)"),
 }
 
 
@@ -121,6 +125,9 @@ class DemOptions:
     counting_plane_drop: float = DEM_OPTION_KEYS["counting_plane_drop"].default
     coarse_grain_width: float = DEM_OPTION_KEYS["coarse_grain_width"].default
     coarse_grain_spacing: float = DEM_OPTION_KEYS["coarse_grain_spacing"].default
+    grain_diameter: float = DEM_OPTION_KEYS["grain_diameter"].default
+    wall_friction_angle: float = DEM_OPTION_KEYS["wall_friction_angle"].default
+    bed_friction_angle: float = DEM_OPTION_KEYS["bed_friction_angle"].default
 
 
 def is_prime(number: int) -> bool:

@@ -37,6 +37,14 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _dem(arguments: list[str]) -> int:
+    """``wcmps dem ...`` hands all its arguments to the DEM reference's own parser."""
+    from dem_reference.from_scene import setup_from_scene_file
+    from dem_reference.pipeline import main as dem_main
+
+    return dem_main(arguments, setup_loader=setup_from_scene_file)
+
+
 def _validate(args: argparse.Namespace) -> int:
     from validation.dam_break import validate_dam_break_cli
     return validate_dam_break_cli(args)
@@ -64,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.set_defaults(handler=_run)
 
+    sub.add_parser("dem", add_help=False, help="build and run the LIGGGHTS reference of a silo scene "
+                                               "(wcmps dem --help lists its options)")
+
     validate = sub.add_parser(
         "validate", help="run a validation case and compare it with its reference (dam_break: Martin & Moyce 1952)",
         description="Run a shipped validation case and compare it with its reference data. "
@@ -80,6 +91,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["dem"]:
+        try:
+            return _dem(argv[1:])
+        except SceneError as exc:
+            print(f"wcmps: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "handler", None):

@@ -9,6 +9,7 @@ A scene has these tables (``wcmps run --help`` prints them with ranges and defau
 ``[material]``   density and the rheology, chosen by name with its own parameters
 ``[numerics]``   l0, kernel radius, sound speed, beta, alpha, CFL number, end time, output
 ``[settling]``   (optional) settle with the orifice closed before it opens at t = 0
+``[dem]``        (optional) options of the LIGGGHTS reference of the same scene (dem_reference)
 
 Loading never writes anything; an invalid scene raises :class:`SceneError` with one line.
 """
@@ -181,6 +182,7 @@ class Scene:
     material: Material
     numerics: Numerics
     settling: Settling | None
+    dem: Any  # dem_reference.options.DemOptions: the DEM reference's own options ([dem] table)
     raw: Mapping[str, Any]  # the TOML as read, for copying next to the output
     source: str  # path of the file it came from, or "<string>"
 
@@ -229,7 +231,7 @@ def loads(text: str) -> Scene:
 
 
 TOP_LEVEL = {"scene": "table", "geometry": "table", "block": "array of tables",
-             "material": "table", "numerics": "table", "settling": "table"}
+             "material": "table", "numerics": "table", "settling": "table", "dem": "table"}
 
 
 def from_dict(raw: dict[str, Any], source: str = "<dict>") -> Scene:
@@ -258,8 +260,11 @@ def from_dict(raw: dict[str, Any], source: str = "<dict>") -> Scene:
                              f"settling.max_time = {settling.max_time:g} s")
         if geometry.orifice is None:
             raise SceneError("[settling] needs a [geometry.orifice] to keep closed while the material settles")
+    from dem_reference.options import parse_dem_options  # checked here too: no bad key goes unnoticed
+
+    dem = parse_dem_options(raw.get("dem"))
     return Scene(name=head["name"], description=head["description"], geometry=geometry,
-                 blocks=blocks, material=material, numerics=numerics, settling=settling,
+                 blocks=blocks, material=material, numerics=numerics, settling=settling, dem=dem,
                  raw=_freeze(raw), source=source)
 
 

@@ -1,0 +1,45 @@
+"""The glue between the solver's scene file and the DEM reference: Scene -> DemSetup.
+
+The DEM silo is the scene's container (width, wall height, orifice in the bed) extruded to the
+experiment's depth (``dem.depth``), filled to the top of the scene's material blocks, with the
+grain properties of ``[dem]`` and the internal friction angle of the continuum's rheology.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from wcmps.errors import SceneError
+from wcmps.scene import Scene, load
+
+from .dem_setup import DemSetup
+
+
+def setup_from_scene(scene: Scene) -> DemSetup:
+    """The DemSetup of a silo scene; SceneError if the scene cannot be a DEM silo."""
+    orifice = scene.geometry.orifice
+    if orifice is None or orifice.wall != "bottom":
+        raise SceneError("a DEM reference needs [geometry.orifice] with wall = \"bottom\" (a silo bed)")
+    if "friction_angle" not in scene.material.parameters:
+        raise SceneError(f"a DEM reference needs material.friction_angle; rheology "
+                         f"{scene.material.rheology!r} has none")
+    dem = scene.dem
+    return DemSetup.from_options(
+        dem,
+        width=scene.geometry.width,
+        fill_height=max(block.y[1] for block in scene.blocks),
+        orifice_center=orifice.center,
+        orifice_width=orifice.width,
+        wall_height=scene.geometry.height,
+        end_time=scene.numerics.end_time,
+        output_interval=scene.numerics.output_interval,
+        grain_diameter=dem.grain_diameter,
+        bulk_density=scene.material.density,
+        internal_friction_angle=float(scene.material.parameters["friction_angle"]),
+        wall_friction_angle=dem.wall_friction_angle,
+        bed_friction_angle=dem.bed_friction_angle,
+    )
+
+
+def setup_from_scene_file(path: Path) -> DemSetup:
+    return setup_from_scene(load(path))
