@@ -38,8 +38,14 @@ class Key:
     unit: str = ""
 
     def range_text(self) -> str:
+        if self.kind == "str_list":
+            return "a list of " + ", ".join(repr(c) for c in self.choices)
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind == "str":
+            return "a string"
+        if self.kind == "bool":
+            return "true or false"
         lo = "-inf" if self.low is None else f"{self.low:g}"
         hi = "inf" if self.high is None else f"{self.high:g}"
         left = "(" if self.low_open or self.low is None else "["
@@ -104,10 +110,10 @@ def check_value(name: str, spec: Key, value: Any) -> Any:
         return value
     if spec.kind == "str_list":
         if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            raise SceneError(f"{name} = {value!r} must be a list of strings, each {spec.range_text()}")
+            raise SceneError(f"{name} = {value!r} must be {spec.range_text()}")
         for v in value:
             if spec.choices and v not in spec.choices:
-                raise SceneError(f"{name} has {v!r}; each entry must be {spec.range_text()}")
+                raise SceneError(f"{name} has {v!r}; it must be {spec.range_text()}")
         if len(set(value)) != len(value):
             raise SceneError(f"{name} = {value!r} lists an entry twice")
         return tuple(value)
@@ -131,7 +137,7 @@ def check_table(prefix: str, table: Any, schema: dict[str, Key]) -> dict[str, An
         if key in table:
             values[key] = check_value(name, spec, table[key])
         elif spec.default is REQUIRED:
-            raise SceneError(f"{name} is missing; it must be {spec.range_text() if spec.kind != 'str' or spec.choices else 'a string'}"
+            raise SceneError(f"{name} is missing; it must be {spec.range_text()}"
                              + (f" ({spec.doc})" if spec.doc else ""))
         else:
             default = list(spec.default) if isinstance(spec.default, (list, tuple)) else spec.default
