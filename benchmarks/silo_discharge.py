@@ -1,0 +1,71 @@
+"""Wall time of the silo discharge (validation/cases/silo/scene.toml) for a viscosity treatment.
+
+Prints JSON: treatment, simulated discharge time, settling time, steps, wall seconds, particles,
+particle-steps per second, implicit CG iterations, threads, load average before the run.
+A full 1 s discharge takes long; --end-time runs a shorter one (the cost per step is what
+matters, and it is reported).
+
+    python benchmarks/silo_discharge.py [--treatment implicit|explicit] [--end-time 1.0]
+                                        [--settle-max 0.5] [--mu-max PA_S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numba
+
+from wcmps import scene as scene_module
+from wcmps.simulate import run_scene
+
+SCENE = Path(__file__).resolve().parents[1] / "validation" / "cases" / "silo" / "scene.toml"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--treatment", choices=["implicit", "explicit"], default="implicit")
+    parser.add_argument("--end-time", type=float, default=1.0)
+    parser.add_argument("--settle-max", type=float, default=None, help="override settling.max_time")
+    parser.add_argument("--mu-max", type=float, default=None, help="override material.mu_max")
+    args = parser.parse_args()
+
+    raw = scene_module._thaw(scene_module.load(SCENE).raw)
+    raw["numerics"]["viscosity_treatment"] = args.treatment
+    raw["numerics"]["end_time"] = args.end_time
+    raw["numerics"]["output_interval"] = min(raw["numerics"]["output_interval"], args.end_time)
+    if args.settle_max is not None:
+        raw["settling"]["max_time"] = args.settle_max
+        raw["settling"]["min_time"] = min(raw["settling"]["min_time"], args.settle_max)
+    if args.mu_max is not None:
+        raw["material"]["mu_max"] = args.mu_max
+    scene = scene_module.from_dict(raw, source=str(SCENE))
+    load = os.getloadavg()
+    with tempfile.TemporaryDirectory() as out:
+        result = run_scene(scene, out, show_progress=False)
+    meta = result.metadata
+    print(json.dumps({
+        "benchmark": "silo discharge",
+        "treatment": args.treatment,
+        "mu_max_Pa_s": scene.material.parameters["mu_max"],
+        "status": result.status,
+        "message": result.message,
+        "discharge_time_s": meta["time_reached_s"],
+        "settling": {k: v for k, v in (meta["settling"] or {}).items() if k != "history"},
+        "steps": meta["steps"],
+        "wall_seconds": meta["wall_seconds"],
+        "particles_at_start": meta["particles"]["total"],
+        "particle_steps_per_second": meta["particle_steps_per_second_after_first"],
+        "dt_bound_counts": meta["dt_bound_counts"],
+        "implicit_viscous_solves": meta["implicit_viscous_solves"],
+        "removed_through_orifice": meta["removed_through_orifice"],
+        "threads": numba.get_num_threads(),
+        "load_average_before": load,
+    }, indent=2))
+
+
+if __name__ == "__main__":
+    main()
