@@ -100,6 +100,7 @@ class State:
     orifice_open: bool = False
     implicit_solves: viscous.SolveStats = field(default_factory=viscous.SolveStats)
     stop_requested: bool = False
+    viscous_change: np.ndarray | None = None  # u* - rhs of the last implicit solve (N, 2), m/s
     particle_steps: int = 0  # sum over steps of the particle count (throughput)
     first_step_seconds: float | None = None  # wall time of the first step (JIT compile or cache load)
 
@@ -235,9 +236,17 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     velocity = p.velocity[start:]
     velocity += dt * (np.asarray(c.gravity) + force[start:] / c.rho0)
     if c.implicit_viscosity:
-        solved, iterations = viscous.solve(p.velocity, p.velocity, p.position, p.viscosity, is_fluid,
+        # Initial guess: the right-hand side plus the previous step's viscous change (u* - rhs).
+        # In slowly varying flow that change barely moves from step to step (in a resting layer
+        # it is the -dt g the viscosity takes away every step), so CG starts near the answer.
+        guess = p.velocity.copy()
+        previous = state.viscous_change
+        if previous is not None and previous.shape == guess.shape:
+            guess[start:] += previous[start:]
+        solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid,
                                            nl.offsets, nl.neighbours, c.re, c.viscous_scale, dt / c.rho0,
                                            start, c.implicit_tolerance, c.implicit_max_iterations)
+        state.viscous_change = solved - p.velocity
         velocity[:] = solved[start:]
         state.implicit_solves.add(iterations)
     p.position[start:] += dt * velocity
