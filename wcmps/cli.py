@@ -26,7 +26,8 @@ def _run(args: argparse.Namespace) -> int:
     scene = scene_module.load(args.scene)
     if args.end_time is not None and args.end_time <= 0:
         raise SceneError(f"--end-time = {args.end_time:g} s must be > 0")
-    result = run_scene(scene, args.out, show_progress=not args.quiet, end_time=args.end_time)
+    result = run_scene(scene, args.out, show_progress=not args.quiet, end_time=args.end_time,
+                       wall_time_limit=args.wall_time_limit)
     if result.status != "complete":
         print(f"wcmps: run stopped: {result.message}", file=sys.stderr)
         print(f"wcmps: output so far is in {result.out_dir}", file=sys.stderr)
@@ -69,6 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (created)")
     run.add_argument("--end-time", type=float, default=None, metavar="S", help="override numerics.end_time")
     run.add_argument("--threads", type=int, default=0, metavar="N", help="Numba threads (default: all cores)")
+    run.add_argument("--wall-time-limit", type=float, default=None, metavar="S",
+                     help="stop (as a failed run, keeping the output) after S seconds of wall time")
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.set_defaults(handler=_run)
 

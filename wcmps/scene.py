@@ -97,6 +97,8 @@ NUMERICS_SCHEMA = {
                           doc="Verlet skin of the neighbour list in units of l0"),
     "max_compression": Key("float", default=1.3, low=1.01, high=3.0,
                            doc="stop if any n/n0 exceeds this (the flow is no longer weakly compressible)"),
+    "max_steps": Key("int", default=10_000_000, low=1, high=10**10,
+                     doc="refuse up front a run whose time-step bounds need more steps, stop one that takes more"),
     "viscosity_treatment": Key("str", default="explicit", choices=("explicit", "implicit"),
                                doc="explicit: viscous dt bound enforced; implicit: CG solve of Eq. 18 each step"),
     "implicit_tolerance": Key("float", default=1e-6, low=1e-12, high=1e-2,
@@ -152,6 +154,7 @@ class Numerics:
     output_interval: float
     neighbour_skin: float
     max_compression: float
+    max_steps: int
     viscosity_treatment: str
     implicit_tolerance: float
     implicit_max_iterations: int

@@ -78,7 +78,8 @@ def prepare_output(out_dir: Path) -> None:
     shutil.rmtree(out_dir / "vtk", ignore_errors=True)
 
 
-def settle(state: solver.State, c: solver.Constants, settling, show_progress: bool, name: str) -> dict:
+def settle(state: solver.State, c: solver.Constants, settling, show_progress: bool, name: str,
+           wall_time_limit: float | None = None) -> dict:
     """The settling stage: run with the orifice closed until the mean kinetic energy per unit mass
     is below the threshold (checked every check_interval) or max_time has passed; then reset the
     clock so that the discharge starts at t = 0. Returns what happened, for run.json."""
@@ -95,7 +96,8 @@ def settle(state: solver.State, c: solver.Constants, settling, show_progress: bo
         progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound)
 
     solver.run(state, c, settling.max_time, [solver.Schedule(check, interval=settling.check_interval),
-                                             solver.Schedule(show, every=1)], orifice_may_open=False)
+                                             solver.Schedule(show, every=1)], orifice_may_open=False,
+               wall_time_limit=wall_time_limit)
     progress.close()
     result = {"settled": bool(history) and history[-1][1] < settling.kinetic_energy
               and state.time >= settling.min_time * (1 - 1e-9),
@@ -108,13 +110,17 @@ def settle(state: solver.State, c: solver.Constants, settling, show_progress: bo
 
 
 def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end_time: float | None = None,
-              write_vtk: bool = True) -> RunResult:
+              write_vtk: bool = True, wall_time_limit: float | None = None) -> RunResult:
     """Build the particles of ``scene``, run it to ``end_time`` (default: the scene's) and write
-    the results to ``out_dir``. Raises nothing for a blow-up: the result says ``failed``."""
+    the results to ``out_dir``. A run its time-step bounds make too long is refused with a
+    SceneError before anything is written; a blow-up raises nothing: the result says ``failed``.
+    ``wall_time_limit`` (s) stops each stage that runs longer (as a failure, with a message)."""
     out_dir = Path(out_dir)
     end_time = scene.numerics.end_time if end_time is None else end_time
-    particles, info = geometry.build(scene)
     constants = solver.Constants.from_scene(scene)
+    settle_time = scene.settling.max_time if scene.settling is not None else 0.0
+    solver.check_feasible(constants, end_time + settle_time)
+    particles, info = geometry.build(scene)
     state = solver.new_state(particles)
 
     prepare_output(out_dir)
@@ -141,8 +147,9 @@ def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end
     settling = None
     try:
         if scene.settling is not None:
-            settling = settle(state, constants, scene.settling, show_progress, scene.name)
-        solver.run(state, constants, end_time, schedules, final_callbacks=[lambda s, c: log.close()])
+            settling = settle(state, constants, scene.settling, show_progress, scene.name, wall_time_limit)
+        solver.run(state, constants, end_time, schedules, final_callbacks=[lambda s, c: log.close()],
+                   wall_time_limit=wall_time_limit)
     except SimulationError as exc:
         status, message = "failed", str(exc)
         write_snapshot(state, constants)  # the state that failed, for inspection in ParaView

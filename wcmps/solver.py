@@ -15,7 +15,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from . import boundaries, eos, neighbours, operators, rheology, viscous
-from .errors import SimulationError
+from .errors import SceneError, SimulationError
 from .geometry import boundary_rows
 from .kernel import lattice_constants
 from .particles import FLUID, GHOST, Particles, remove
@@ -54,6 +54,8 @@ class Constants:
     implicit_viscosity: bool
     implicit_tolerance: float
     implicit_max_iterations: int
+    max_steps: int
+    viscosity_cap: float  # the largest viscosity the rheology can give (Pa s): mu_max or mu
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -71,7 +73,8 @@ class Constants:
             container=(scene.geometry.width, scene.geometry.height), walls=scene.geometry.walls,
             boundary_thickness=boundary_rows(num.l0, num.re) * num.l0, orifice=scene.geometry.orifice,
             implicit_viscosity=num.viscosity_treatment == "implicit", implicit_tolerance=num.implicit_tolerance,
-            implicit_max_iterations=num.implicit_max_iterations,
+            implicit_max_iterations=num.implicit_max_iterations, max_steps=num.max_steps,
+            viscosity_cap=float(scene.material.parameters.get("mu_max", scene.material.parameters.get("viscosity", 0.0))),
         )
 
     @property
@@ -140,6 +143,30 @@ def choose_dt(state: State, c: Constants, next_event: float, speed: float | None
     if dt < remaining < 2 * dt:
         return remaining / 2, bound  # two equal steps instead of one full and one sliver
     return dt, bound
+
+
+def check_feasible(c: Constants, simulated_time: float) -> None:
+    """Refuse, before anything is written, a run that its own time-step bounds make too long:
+    the largest dt any step can have is the smallest of the CFL bound at rest, the body-force
+    bound and (explicit treatment) the viscous bound at the rheology's viscosity cap. SceneError
+    names the bound, the keys that set it and the way out."""
+    bounds = {"cfl": c.cfl * c.l0 / c.c0}
+    g = math.hypot(*c.gravity)
+    if g > 0:
+        bounds["body_force"] = c.body_force_factor * math.sqrt(c.l0 / g)
+    if not c.implicit_viscosity and c.viscosity_cap > 0:
+        bounds["viscous"] = c.viscous_factor * c.rho0 * c.laplacian_lambda / (2 * DIMENSION * c.viscosity_cap)
+    bound = min(bounds, key=bounds.get)
+    steps = simulated_time / bounds[bound]
+    if steps > c.max_steps:
+        cause = {
+            "cfl": "numerics.cfl, numerics.l0 and numerics.sound_speed",
+            "body_force": "numerics.body_force_factor and numerics.l0",
+            "viscous": (f"the explicit viscous bound at the viscosity cap {c.viscosity_cap:g} Pa s; use "
+                        "numerics.viscosity_treatment = \"implicit\" or lower the cap"),
+        }[bound]
+        raise SceneError(f"the {bound} bound allows dt <= {bounds[bound]:.3g} s, so {simulated_time:g} s needs "
+                         f"{steps:.3g} steps > numerics.max_steps = {c.max_steps} (set by {cause})")
 
 
 # ------------------------------------------------------------------ neighbour list
@@ -378,7 +405,8 @@ def initialise(state: State, c: Constants) -> None:
 
 
 def run(state: State, c: Constants, end_time: float, schedules: list[Schedule],
-        final_callbacks: list[Callable[[State, Constants], None]] = (), orifice_may_open: bool = True) -> State:
+        final_callbacks: list[Callable[[State, Constants], None]] = (), orifice_may_open: bool = True,
+        wall_time_limit: float | None = None) -> State:
     """Advance to ``end_time``, running the schedules after each step (and at t = start).
     A callback may end the run early by setting ``state.stop_requested``.
     ``orifice_may_open=False`` keeps the plug in place (a settling stage).
@@ -388,6 +416,7 @@ def run(state: State, c: Constants, end_time: float, schedules: list[Schedule],
     """
     state.stop_requested = False
     opening = c.orifice is not None and orifice_may_open
+    deadline = None if wall_time_limit is None else wallclock.perf_counter() + wall_time_limit
     initialise(state, c)
     for s in schedules:
         if s.interval is not None:
@@ -407,6 +436,12 @@ def run(state: State, c: Constants, end_time: float, schedules: list[Schedule],
                 state.first_step_seconds = wallclock.perf_counter() - started
             remove_outflow(state, c)
             check_health(state, c)
+            if state.step >= c.max_steps:
+                raise SimulationError(f"at step {state.step}, t = {state.time:.6g} s: numerics.max_steps = "
+                                      f"{c.max_steps} reached")
+            if deadline is not None and wallclock.perf_counter() > deadline:
+                raise SimulationError(f"at step {state.step}, t = {state.time:.6g} s: the wall-time limit of "
+                                      f"{wall_time_limit:g} s was reached")
             for s in schedules:
                 if s.every is not None and state.step % s.every == 0:
                     s.callback(state, c)

@@ -121,3 +121,23 @@ def test_console_script_help_lists_scene_keys():
                           text=True, check=True).stdout
     for key in ("l0:", "re_over_l0", "sound_speed", "[geometry.orifice]"):
         assert key in text
+
+
+def test_explicit_run_that_cannot_finish_is_refused_up_front(tmp_path):
+    # mu = 1e6 Pa s explicit: dt <= 0.5 rho0 lambda / (4 mu) ~ 6e-9 s, 1.7e8 steps for 1 s
+    from wcmps.errors import SceneError
+    scene = tank_scene(viscosity=1e6, end_time=1.0)
+    out = tmp_path / "out"
+    with pytest.raises(SceneError) as info:
+        run_scene(scene, out, show_progress=False)
+    message = str(info.value)
+    assert "viscous bound" in message and "numerics.max_steps" in message and "implicit" in message
+    assert not out.exists()
+
+
+def test_wall_time_limit_stops_and_keeps_output(tmp_path):
+    scene = tank_scene(end_time=5.0, output_interval=0.01)
+    result = run_scene(scene, tmp_path, show_progress=False, wall_time_limit=0.5)
+    assert result.status == "failed" and "wall-time limit" in result.message
+    assert json.loads((tmp_path / "run.json").read_text())["status"] == "failed"
+    assert len(read_pvd(tmp_path / "vtk" / "particles.pvd")) >= 1
