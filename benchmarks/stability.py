@@ -1,0 +1,151 @@
+"""Stability at the extremes: one-at-a-time sweep around the silo defaults (issue 3).
+
+Each case is the shipped silo scene with one setting changed, run as its own ``wcmps run``
+process with a wall-time limit (so nothing can hang), and reported as a JSON list and a Markdown
+table: did it run to the end, the steady discharge rate, the wall time, and, if it stopped or was
+refused up front, the message.
+
+    python benchmarks/stability.py [--end-time 1.0] [--settle-max S] [--wall-time-limit 1800]
+                                   [--only m,N,...] [--out results/stability]
+
+Sweeps (METHOD.md defaults in brackets): m {1, 10, 50, 500, 5000} s [50]; N {0.2, 0.4, 1.0}
+[0.4]; mu_max {1e2, 1e4, 1e6} Pa s [1e4]; orifice {4, 10, 20, 40, 80} mm [40]; l0 {4, 3, 2,
+1.5} mm [2]; CFL {0.05, 0.2, 0.5, 1.0} [0.2]; viscosity treatment {explicit, implicit}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "validation" / "cases" / "silo" / "scene.toml"
+
+SWEEPS = {
+    "m": ("material", "m", [1.0, 10.0, 50.0, 500.0, 5000.0]),
+    "N": ("material", "power_index", [0.2, 0.4, 1.0]),
+    "mu_max": ("material", "mu_max", [1e2, 1e4, 1e6]),
+    "orifice": ("geometry.orifice", "width", [0.004, 0.010, 0.020, 0.040, 0.080]),
+    "l0": ("numerics", "l0", [0.004, 0.003, 0.002, 0.0015]),
+    "cfl": ("numerics", "cfl", [0.05, 0.2, 0.5, 1.0]),
+    "treatment": ("numerics", "viscosity_treatment", ["explicit", "implicit"]),
+}
+
+
+def to_toml(data: dict, prefix: str = "") -> str:
+    """A minimal TOML writer for scene dictionaries (tables, arrays of tables, scalars, lists)."""
+    lines, tables = [], []
+    for key, value in data.items():
+        if isinstance(value, dict):
+            tables.append((key, value))
+        elif isinstance(value, list) and value and isinstance(value[0], dict):
+            for item in value:
+                lines.append(f"\n[[{prefix}{key}]]")
+                lines.extend(f"{k} = {json.dumps(v)}" for k, v in item.items())
+        else:
+            lines.append(f"{key} = {json.dumps(value)}")
+    text = "\n".join(lines)
+    for key, value in tables:
+        text += f"\n\n[{prefix}{key}]\n" + to_toml(value, prefix=f"{prefix}{key}.")
+    return text
+
+
+def case_scene(group: str, key: str, value, end_time: float, settle_max: float | None) -> dict:
+    raw = tomllib.loads(SCENE.read_text())
+    target = raw
+    for part in group.split("."):
+        target = target[part]
+    target[key] = value
+    raw["numerics"]["end_time"] = end_time
+    raw["numerics"]["output_interval"] = min(raw["numerics"]["output_interval"], end_time)
+    if settle_max is not None:
+        raw["settling"]["max_time"] = settle_max
+        raw["settling"]["min_time"] = min(raw["settling"]["min_time"], settle_max)
+    return raw
+
+
+def steady_rate(discharge_csv: Path) -> float | None:
+    """Mean discharge rate (kg/s per m) over the second half of the run, from discharge.csv."""
+    if not discharge_csv.is_file():
+        return None
+    data = np.genfromtxt(discharge_csv, delimiter=",", names=True)
+    if data.size < 4:
+        return None
+    t, m = data["time_s"], data["discharged_mass_kg_per_m"]
+    late = t >= t[-1] / 2
+    if late.sum() < 2 or t[late][-1] == t[late][0]:
+        return None
+    return float((m[late][-1] - m[late][0]) / (t[late][-1] - t[late][0]))
+
+
+def run_case(name: str, value, raw: dict, out: Path, wall_time_limit: float) -> dict:
+    folder = out / f"{name}={value}"
+    folder.mkdir(parents=True, exist_ok=True)
+    scene_file = folder / "scene.toml"
+    scene_file.write_text(to_toml(raw))
+    start = time.perf_counter()
+    process = subprocess.run([sys.executable, "-m", "wcmps.cli", "run", str(scene_file), "--out", str(folder / "run"),
+                              "--quiet", "--wall-time-limit", str(wall_time_limit)],
+                             capture_output=True, text=True, cwd=ROOT, timeout=wall_time_limit + 600)
+    wall = time.perf_counter() - start
+    meta_path = folder / "run" / "run.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+    refused = process.returncode == 2
+    return {
+        "sweep": name, "value": value,
+        "outcome": "refused" if refused else meta.get("status", "no output"),
+        "message": process.stderr.strip().splitlines()[-1] if process.returncode else "",
+        "discharge_rate_kg_per_s_per_m": None if refused else steady_rate(folder / "run" / "discharge.csv"),
+        "time_reached_s": meta.get("time_reached_s"),
+        "wall_seconds": wall,
+        "steps": meta.get("steps"),
+        "particle_steps_per_second": meta.get("particle_steps_per_second_after_first"),
+    }
+
+
+def table(results: list[dict]) -> str:
+    rows = ["| sweep | value | outcome | rate (kg/s/m) | t reached (s) | wall (s) | message |",
+            "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in results:
+        rate = "" if r["discharge_rate_kg_per_s_per_m"] is None else f"{r['discharge_rate_kg_per_s_per_m']:.3g}"
+        reached = "" if r["time_reached_s"] is None else f"{r['time_reached_s']:.3g}"
+        rows.append(f"| {r['sweep']} | {r['value']} | {r['outcome']} | {rate} | {reached} | "
+                    f"{r['wall_seconds']:.0f} | {r['message']} |")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--end-time", type=float, default=1.0)
+    parser.add_argument("--settle-max", type=float, default=None)
+    parser.add_argument("--wall-time-limit", type=float, default=1800.0)
+    parser.add_argument("--only", default="", help="comma-separated sweeps, e.g. m,cfl")
+    parser.add_argument("--out", type=Path, default=ROOT / "results" / "stability")
+    args = parser.parse_args()
+    names = [n for n in args.only.split(",") if n] or list(SWEEPS)
+    unknown = [n for n in names if n not in SWEEPS]
+    if unknown:
+        parser.error(f"unknown sweep {unknown[0]!r}; valid: {', '.join(SWEEPS)}")
+    results = []
+    for name in names:
+        group, key, values = SWEEPS[name]
+        for value in values:
+            raw = case_scene(group, key, value, args.end_time, args.settle_max)
+            results.append(run_case(name, value, raw, args.out, args.wall_time_limit))
+            print(json.dumps(results[-1]), file=sys.stderr, flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "stability.json").write_text(json.dumps(results, indent=2))
+    (args.out / "stability.md").write_text(table(results) + "\n")
+    print(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()
