@@ -96,6 +96,7 @@ class State:
     last_bound: str = ""
     bound_counts: dict[str, int] = field(default_factory=dict)
     neighbour_list_overruns: int = 0
+    displacement_since_build: float = 0.0  # m, largest fluid displacement since the list was built
     wall_collisions: int = 0  # particle-wall corrections (boundaries.cross_walls)
     escaped_id: int = -1  # id of a particle that crossed a whole wall, -1 if none
     removed_count: int = 0  # particles that left through the orifice
@@ -180,23 +181,27 @@ def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float |
     p = state.particles
     nl = state.neighbour_list
     if nl is not None and nl.offsets.shape[0] == p.count + 1:
-        moved = neighbours.max_displacement(p.position, nl.reference_positions, p.first_fluid)
+        moved = state.displacement_since_build  # measured at the end of the last step
         speed = max_speed(p) if speed is None else speed
         if moved + 1.5 * dt_hint * speed < 0.5 * c.skin:
             return nl
     nl = neighbours.build(p.position, c.re + c.skin)
     state.neighbour_list = nl
     state.neighbour_builds += 1
+    state.displacement_since_build = 0.0
     return nl
 
 
 def check_neighbour_list(state: State, c: Constants) -> None:
     """Count steps that ended with a particle farther than skin/2 from its position at the last
-    build (the list may then miss a pair); reported in run.json, expected to stay 0."""
+    build (the list may then miss a pair); reported in run.json, expected to stay 0. The
+    displacement is kept for the next step's rebuild decision."""
     p = state.particles
     nl = state.neighbour_list
     if nl is not None and nl.offsets.shape[0] == p.count + 1:
-        if neighbours.max_displacement(p.position, nl.reference_positions, p.first_fluid) > 0.5 * c.skin:
+        state.displacement_since_build = neighbours.max_displacement(p.position, nl.reference_positions,
+                                                                     p.first_fluid)
+        if state.displacement_since_build > 0.5 * c.skin:
             state.neighbour_list_overruns += 1
 
 
