@@ -119,6 +119,23 @@ def _distance_to_box(points: np.ndarray, width: float, height: float) -> np.ndar
     return np.hypot(dx, dy)
 
 
+def wall_frames(points: np.ndarray, scene: Scene) -> np.ndarray:
+    """For boundary points (M, 2): the solid face each lies deepest behind, as rows
+    (axis, face coordinate, outward sign); see Particles.wall_frame."""
+    g = scene.geometry
+    x, y = points[:, 0], points[:, 1]
+    candidates = {"left": (0, 0.0, -1.0, -x), "right": (0, g.width, 1.0, x - g.width),
+                  "bottom": (1, 0.0, -1.0, -y), "top": (1, g.height, 1.0, y - g.height)}
+    frames = np.zeros((points.shape[0], 3))
+    best = np.full(points.shape[0], -np.inf)
+    for side in g.walls:
+        axis, face, outward, depth = candidates[side]
+        deeper = depth > best
+        frames[deeper] = (axis, face, outward)
+        best = np.where(deeper, depth, best)
+    return frames
+
+
 def _nearest(source: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Index into ``targets`` of the nearest target point to each ``source`` point."""
     if source.shape[0] == 0:
@@ -162,7 +179,8 @@ def build(scene: Scene) -> tuple[Particles, GeometryInfo]:
     kind = np.concatenate([kind, np.full(material.shape[0], FLUID, np.int8)])
     ghost_wall = np.concatenate([ghost_wall, np.full(material.shape[0], -1, np.int64)])
     plug = np.concatenate([plug, np.zeros(material.shape[0], dtype=bool)])
-    particles = make(position, kind, ghost_wall, plug)
+    frames = np.concatenate([wall_frames(boundary, scene), np.zeros((material.shape[0], 3))])
+    particles = make(position, kind, ghost_wall, plug, frames)
 
     info = GeometryInfo(
         fluid=int(material.shape[0]),

@@ -25,7 +25,9 @@ class Particles:
     viscosity (N,) Pa s; strain_rate (N,) 1/s (||E||, Eq. 11); kind (N,) int8 (FLUID, WALL, GHOST);
     id (N,) int64, unique and stable for the whole run; ghost_wall (N,) int64: for a ghost the index
     of the wall particle its pressure is extrapolated from, -1 otherwise; plug (N,) bool: boundary
-    particles closing the orifice until it opens.
+    particles closing the orifice until it opens; wall_frame (N, 3): for a boundary particle the
+    face it lies behind, as (axis 0 = x or 1 = y, face coordinate in m, outward sign +-1), zeros
+    for fluid (used by the no-slip velocity extrapolation, ``wcmps.operators.no_slip_factor``).
     """
 
     position: np.ndarray
@@ -38,6 +40,7 @@ class Particles:
     id: np.ndarray
     ghost_wall: np.ndarray
     plug: np.ndarray
+    wall_frame: np.ndarray
 
     @property
     def count(self) -> int:
@@ -59,7 +62,8 @@ class Particles:
             raise AssertionError("particles are not ordered boundary-first, fluid-last")
 
 
-def make(position: np.ndarray, kind: np.ndarray, ghost_wall: np.ndarray, plug: np.ndarray) -> Particles:
+def make(position: np.ndarray, kind: np.ndarray, ghost_wall: np.ndarray, plug: np.ndarray,
+         wall_frame: np.ndarray | None = None) -> Particles:
     """A state at rest with zero pressure, ids 0..N-1 in the given order."""
     n = position.shape[0]
     return Particles(
@@ -73,6 +77,7 @@ def make(position: np.ndarray, kind: np.ndarray, ghost_wall: np.ndarray, plug: n
         id=np.arange(n, dtype=np.int64),
         ghost_wall=np.asarray(ghost_wall, dtype=np.int64),
         plug=np.asarray(plug, dtype=bool),
+        wall_frame=np.zeros((n, 3)) if wall_frame is None else np.ascontiguousarray(wall_frame, dtype=np.float64),
     )
 
 

@@ -99,6 +99,9 @@ NUMERICS_SCHEMA = {
                            doc="stop if any n/n0 exceeds this (the flow is no longer weakly compressible)"),
     "max_steps": Key("int", default=10_000_000, low=1, high=10**10,
                      doc="refuse up front a run whose time-step bounds need more steps, stop one that takes more"),
+    "wall_velocity": Key("str", default="mirrored", choices=("mirrored", "zero"),
+                         doc="no-slip walls: mirrored = Morris et al. (1997) extrapolation, velocity zero "
+                             "at the face; zero = wall and ghost rows at rest (no slip somewhere inside them)"),
     "viscosity_treatment": Key("str", default="explicit", choices=("explicit", "implicit"),
                                doc="explicit: viscous dt bound enforced; implicit: CG solve of Eq. 18 each step"),
     "implicit_tolerance": Key("float", default=1e-6, low=1e-12, high=1e-2,
@@ -155,6 +158,7 @@ class Numerics:
     neighbour_skin: float
     max_compression: float
     max_steps: int
+    wall_velocity: str
     viscosity_treatment: str
     implicit_tolerance: float
     implicit_max_iterations: int

@@ -22,6 +22,7 @@ from .particles import FLUID, GHOST, Particles, remove
 from .scene import Scene
 
 DIMENSION = 2
+NO_SLIP_BETA_MAX = 1.5  # Morris, Fox & Zhu (1997): caps 1 + d_wall/d_fluid near the face
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,7 @@ class Constants:
     implicit_tolerance: float
     implicit_max_iterations: int
     max_steps: int
+    no_slip_beta_max: float  # cap of the Morris no-slip factor; 1 = zero-velocity walls
     viscosity_cap: float  # the largest viscosity the rheology can give (Pa s): mu_max or mu
 
     @staticmethod
@@ -74,6 +76,7 @@ class Constants:
             boundary_thickness=boundary_rows(num.l0, num.re) * num.l0, orifice=scene.geometry.orifice,
             implicit_viscosity=num.viscosity_treatment == "implicit", implicit_tolerance=num.implicit_tolerance,
             implicit_max_iterations=num.implicit_max_iterations, max_steps=num.max_steps,
+            no_slip_beta_max=NO_SLIP_BETA_MAX if num.wall_velocity == "mirrored" else 1.0,
             viscosity_cap=float(scene.material.parameters.get("mu_max", scene.material.parameters.get("viscosity", 0.0))),
         )
 
@@ -221,8 +224,8 @@ def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, w
     start, stop = p.first_fluid, p.count
     if with_strain_rate or c.needs_strain_rate:
         tensor = np.empty((p.count, 3))
-        operators.strain_rate(p.position, p.velocity, nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION,
-                              start, stop, tensor, p.strain_rate)
+        operators.strain_rate(p.position, p.velocity, p.kind == FLUID, p.wall_frame, c.no_slip_beta_max,
+                              nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, start, stop, tensor, p.strain_rate)
     mech = np.zeros(p.count)
     if c.needs_mech_pressure:
         operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, start, stop, mech)
@@ -257,8 +260,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
 
     force = np.zeros((p.count, 2))
     if not c.implicit_viscosity:
-        operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, nl.offsets, nl.neighbours,
-                                c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop, force)
+        operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, c.no_slip_beta_max,
+                                nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,
+                                force)
     if c.alpha < 1.0:
         grad = np.zeros((p.count, 2))
         operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
@@ -275,8 +279,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         previous = state.viscous_change
         if previous is not None and previous.shape == guess.shape:
             guess[start:] += previous[start:]
-        solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid,
-                                           nl.offsets, nl.neighbours, c.re, c.viscous_scale, dt / c.rho0,
+        solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
+                                           c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.viscous_scale, dt / c.rho0,
                                            start, c.implicit_tolerance, c.implicit_max_iterations)
         state.viscous_change = solved - p.velocity
         velocity[:] = solved[start:]

@@ -25,13 +25,17 @@ from numba import njit, prange
 
 from .errors import SimulationError
 from .kernel import weight
+from .operators import no_slip_factor
 
 
 @njit(parallel=True, cache=True)
-def pair_coefficients(position, viscosity, is_fluid, offsets, neighbours, re, scale, start, stop,
-                      coefficient, diagonal):
+def pair_coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, scale,
+                      start, stop, coefficient, diagonal):
     """c_ij along the list (coefficient, shape (offsets[-1],), 0 for boundary j and r >= re) and
-    D_ii = sum over all j, boundary included (diagonal, (N,)). scale = 4d/(lambda n0)."""
+    D_ii = sum_j c_ij beta_ij over all j, boundary included with its no-slip factor beta_ij
+    (``wcmps.operators.no_slip_factor``; 1 for fluid j) (diagonal, (N,)). scale = 4d/(lambda n0).
+    The extrapolated wall velocity -(beta - 1) u_i depends on u_i alone, so it only adds to the
+    diagonal and A stays symmetric positive definite."""
     for i in prange(start, stop):
         mu_i = viscosity[i]
         total = 0.0
@@ -45,8 +49,12 @@ def pair_coefficients(position, viscosity, is_fluid, offsets, neighbours, re, sc
                 mu_j = viscosity[j] if is_fluid[j] else mu_i
                 if mu_i + mu_j > 0.0:
                     c = scale * mu_i * mu_j / (mu_i + mu_j) * w
-            total += c
-            coefficient[k] = c if is_fluid[j] else 0.0
+            if is_fluid[j]:
+                total += c
+                coefficient[k] = c
+            else:
+                total += c * no_slip_factor(position, i, j, wall_frame, beta_max) if c > 0.0 else 0.0
+                coefficient[k] = 0.0
         diagonal[i] = total
 
 
@@ -156,8 +164,9 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
     return -1
 
 
-def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, offsets, neighbours, re: float,
-          scale: float, factor: float, start: int, tolerance: float, max_iterations: int) -> tuple[np.ndarray, int]:
+def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, beta_max: float,
+          offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
+          max_iterations: int) -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by Jacobi-preconditioned CG.
 
     rhs, guess: (N, 2); factor = dt / rho0 (m^3 s / kg). Converged when the residual's norm is
@@ -167,7 +176,8 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, off
     n = rhs.shape[0]
     coefficient = np.zeros(neighbours.shape[0])
     diagonal = np.zeros(n)
-    pair_coefficients(position, viscosity, is_fluid, offsets, neighbours, re, scale, start, n, coefficient, diagonal)
+    pair_coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, scale, start, n,
+                      coefficient, diagonal)
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
     u[:start] = 0.0
     iterations = _conjugate_gradient(np.ascontiguousarray(rhs), u, coefficient, diagonal, offsets, neighbours,

@@ -113,7 +113,8 @@ def test_strain_rate_of_linear_velocity_is_exact():
     tensor = np.zeros((n, 3))
     magnitude = np.zeros(n)
     lattice_c = lattice_constants(L0, RE)
-    operators.strain_rate(position, velocity, nl.offsets, nl.neighbours, RE, lattice_c.n0, 2, 0, n, tensor, magnitude)
+    operators.strain_rate(position, velocity, np.ones(n, bool), np.zeros((n, 3)), 1.0, nl.offsets, nl.neighbours,
+                          RE, lattice_c.n0, 2, 0, n, tensor, magnitude)
     exy = (b + c) / 2
     assert np.allclose(tensor[interior], [a, -a, exy], rtol=1e-9)
     assert np.allclose(magnitude[interior], math.sqrt(0.5 * (a * a + a * a + 2 * exy * exy)), rtol=1e-9)
@@ -126,7 +127,8 @@ def test_simple_shear_rate_convention():
     n = position.shape[0]
     tensor, magnitude = np.zeros((n, 3)), np.zeros(n)
     lattice_c = lattice_constants(L0, RE)
-    operators.strain_rate(position, velocity, nl.offsets, nl.neighbours, RE, lattice_c.n0, 2, 0, n, tensor, magnitude)
+    operators.strain_rate(position, velocity, np.ones(n, bool), np.zeros((n, 3)), 1.0, nl.offsets, nl.neighbours,
+                          RE, lattice_c.n0, 2, 0, n, tensor, magnitude)
     assert np.allclose(2 * magnitude[interior], 7.0, rtol=1e-9)
 
 
@@ -147,7 +149,7 @@ def test_viscous_force_of_newtonian_fluid_is_mu_laplacian():
     mu = np.full(n, 0.7)
     lattice_c = lattice_constants(L0, RE)
     out = np.zeros((n, 2))
-    operators.viscous_force(position, velocity, mu, np.ones(n, bool), nl.offsets, nl.neighbours, RE,
+    operators.viscous_force(position, velocity, mu, np.ones(n, bool), np.zeros((n, 3)), 1.0, nl.offsets, nl.neighbours, RE,
                             lattice_c.n0, lattice_c.laplacian_lambda, 2, 0, n, out)
     assert np.allclose(out[interior], [0.7 * 4.0, 0.0], rtol=1e-9, atol=1e-9)
 
@@ -160,3 +162,12 @@ def test_mech_pressure_is_weighted_mean_and_clipped():
     assert np.allclose(out[interior], 123.0)
     operators.mech_pressure(position, np.full(n, -5.0), nl.offsets, nl.neighbours, RE, 0, n, out)
     assert np.all(out == 0.0)
+
+
+def test_no_slip_factor_is_morris():
+    # a wall along y = 0 (outward -y): boundary particle 0.75 l0 behind it, fluid 0.5 l0 in front
+    position = np.array([[0.0, 0.5 * L0], [0.0, -0.75 * L0]])
+    frame = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, -1.0]])
+    assert operators.no_slip_factor(position, 0, 1, frame, 10.0) == pytest.approx(1.0 + 0.75 / 0.5)
+    assert operators.no_slip_factor(position, 0, 1, frame, 1.5) == 1.5  # the cap
+    assert operators.no_slip_factor(position, 0, 1, frame, 1.0) == 1.0  # zero-velocity walls

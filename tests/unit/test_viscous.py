@@ -9,6 +9,7 @@ from tests.helpers import lattice
 
 L0 = 0.002
 RE = 3.1 * L0
+BETA_MAX = 1.5  # with the no-slip extrapolation of Morris et al. (1997)
 
 
 def system(seed=3):
@@ -23,16 +24,18 @@ def system(seed=3):
     nl = neighbours.build(position, RE * 1.05)
     constants = lattice_constants(L0, RE)
     scale = 8.0 / (constants.laplacian_lambda * constants.n0)
-    return position, is_fluid, mu, nl, scale
+    frame = np.zeros((n, 3))
+    frame[~is_fluid] = (1.0, 1.5 * L0, -1.0)  # the wall face between the second and third rows
+    return position, is_fluid, mu, nl, scale, frame
 
 
-def dense_matrix(position, is_fluid, mu, nl, scale, factor):
+def dense_matrix(position, is_fluid, mu, nl, scale, frame, factor):
     n = position.shape[0]
     coefficient = np.zeros(nl.neighbours.size)
     diagonal = np.zeros(n)
     start = int((~is_fluid).sum())
-    viscous.pair_coefficients(position, mu, is_fluid, nl.offsets, nl.neighbours, RE, scale, start, n,
-                              coefficient, diagonal)
+    viscous.pair_coefficients(position, mu, is_fluid, frame, BETA_MAX, nl.offsets, nl.neighbours, RE, scale,
+                              start, n, coefficient, diagonal)
     a = np.eye(n)
     for i in range(start, n):
         a[i, i] += factor * diagonal[i]
@@ -42,22 +45,22 @@ def dense_matrix(position, is_fluid, mu, nl, scale, factor):
 
 
 def test_system_is_symmetric_positive_definite():
-    position, is_fluid, mu, nl, scale = system()
-    a, _ = dense_matrix(position, is_fluid, mu, nl, scale, factor=1e-5 / 950)
+    position, is_fluid, mu, nl, scale, frame = system()
+    a, _ = dense_matrix(position, is_fluid, mu, nl, scale, frame, factor=1e-5 / 950)
     assert np.allclose(a, a.T, rtol=1e-12, atol=0)
     assert np.linalg.eigvalsh(a).min() > 0.99  # I + positive semi-definite
 
 
 @pytest.mark.parametrize("dt", [1e-5, 1e-3])
 def test_cg_matches_direct_solve(dt):
-    position, is_fluid, mu, nl, scale = system()
+    position, is_fluid, mu, nl, scale, frame = system()
     factor = dt / 950.0
-    a, start = dense_matrix(position, is_fluid, mu, nl, scale, factor)
+    a, start = dense_matrix(position, is_fluid, mu, nl, scale, frame, factor)
     rng = np.random.default_rng(7)
     rhs = np.zeros((position.shape[0], 2))
     rhs[start:] = rng.normal(size=(position.shape[0] - start, 2))
-    u, iterations = viscous.solve(rhs, rhs, position, mu, is_fluid, nl.offsets, nl.neighbours, RE, scale,
-                                  factor, start, 1e-10, 2000)
+    u, iterations = viscous.solve(rhs, rhs, position, mu, is_fluid, frame, BETA_MAX, nl.offsets, nl.neighbours,
+                                  RE, scale, factor, start, 1e-10, 2000)
     expected = np.linalg.solve(a, rhs[start:])
     assert iterations > 0
     assert np.allclose(u[start:], expected, rtol=0, atol=1e-8 * np.abs(expected).max())

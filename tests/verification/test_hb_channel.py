@@ -1,0 +1,27 @@
+"""Herschel-Bulkley plane channel under a body force against the analytic profile, plug included
+(validation/hb_channel.py has the set-up and the solution written out).
+
+Constant yield stress tau_y = 50 Pa (cohesion, phi = 0), G = 1e4 Pa/m: plug half-width
+y0 = tau_y / G = 5 mm of h = 20 mm; 20 particles across (l0 = 2 mm); m = 1000 s; implicit
+viscosity; Morris no-slip walls.
+
+Tolerance: the RMS error of the binned profile is at most 8 % of u_max. With 20 particles across,
+the no-slip plane is located to within about l0/4 (the extrapolation is capped at beta = 1.5),
+and a wall shift of l0/4 moves the whole profile by (l0/4) gamma_dot_wall = 0.5 mm x 15 1/s =
+0.0075 m/s, 6.7 % of u_max = 0.1125 m/s for n = 1. Measured: 4.8 % (n = 1), 2.4 % (n = 0.5).
+With zero-velocity wall rows instead (numerics.wall_velocity = "zero") it is 15 %: the test
+would see the wall condition break. The plug must be flat: its mean shear rate is below 2 % of
+the analytic wall shear rate (measured ~1 %, for m = 10, 100 and 1000 s alike).
+"""
+
+import pytest
+
+from validation.hb_channel import measure
+
+
+@pytest.mark.parametrize("n, K", [(1.0, 10.0), (0.5, 33.0)], ids=["Bingham n=1", "shear-thinning n=0.5"])
+def test_velocity_profile_matches_analytic(n, K):
+    result = measure(n=n, m=1000.0, K=K)
+    assert result["rms_error_over_u_max"] < 0.08, result["rms_error_over_u_max"]
+    assert result["mean_shear_rate_in_plug_per_s"] < 0.02 * result["shear_rate_at_wall_analytic_per_s"]
+    assert result["wall_collisions"] == 0
