@@ -9,7 +9,7 @@ Tolerance 12 %: the experiment's two column sizes differ from each other by up t
 4 %) at the same T, a scale effect (viscosity, surface tension, bed roughness) the inviscid
 scaling T, Z does not remove; and the early points (T < 1.5) include the lag of the lifted gate
 that an instantaneous release cannot have (the simulation is 5-10 % ahead there). Measured with
-this solver: 7.2 % / 7.6 % at a/20 and 7.0 % / 9.2 % at a/40 (1.125 in / 2.25 in series).
+this solver: 5.5 % / 8.0 % at a/20 and 7.4 % / 9.0 % at a/40 (1.125 in / 2.25 in series).
 """
 
 import shutil
