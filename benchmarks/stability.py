@@ -86,6 +86,15 @@ def steady_rate(discharge_csv: Path) -> float | None:
     return float((m[late][-1] - m[late][0]) / (t[late][-1] - t[late][0]))
 
 
+def first_message(stderr: str) -> str:
+    """The line that says why a run stopped or was refused (not the 'output is in' line)."""
+    lines = [line for line in stderr.strip().splitlines() if line.startswith("wcmps:")]
+    for line in lines:
+        if "run stopped" in line or "error" in line:
+            return line
+    return lines[-1] if lines else stderr.strip()[-300:]
+
+
 def run_case(name: str, value, raw: dict, out: Path, wall_time_limit: float) -> dict:
     folder = out / f"{name}={value}"
     folder.mkdir(parents=True, exist_ok=True)
@@ -102,7 +111,7 @@ def run_case(name: str, value, raw: dict, out: Path, wall_time_limit: float) -> 
     return {
         "sweep": name, "value": value,
         "outcome": "refused" if refused else meta.get("status", "no output"),
-        "message": process.stderr.strip().splitlines()[-1] if process.returncode else "",
+        "message": first_message(process.stderr) if process.returncode else "",
         "discharge_rate_kg_per_s_per_m": None if refused else steady_rate(folder / "run" / "discharge.csv"),
         "time_reached_s": meta.get("time_reached_s"),
         "wall_seconds": wall,
