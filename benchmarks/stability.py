@@ -16,7 +16,6 @@ Sweeps (METHOD.md defaults in brackets): m {1, 10, 50, 500, 5000} s [50]; N {0.2
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import subprocess
 import sys

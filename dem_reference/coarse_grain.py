@@ -32,8 +32,10 @@ from typing import Iterable
 import numpy as np
 from scipy.special import erf
 
+from wcmps.vtk_io import read_pvd, write_pvd  # one .pvd implementation for both codes' series
+
 from .dumps import ParticleSnapshot
-from .vtk_files import read_image_data, read_pvd, write_image_data, write_pvd
+from .vtk_files import read_image_data, write_image_data
 
 
 @dataclass(frozen=True)

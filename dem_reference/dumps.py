@@ -22,7 +22,7 @@ from pathlib import Path
 import meshio
 import numpy as np
 
-from .vtk_files import write_pvd
+from wcmps.vtk_io import write_pvd
 
 INTEGER_COLUMNS = ("id", "type")
 SOLVER_AXES = (0, 2, 1)  # solver axis k is LIGGGHTS axis SOLVER_AXES[k]

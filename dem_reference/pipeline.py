@@ -45,7 +45,7 @@ from .liggghts_input import (DUMP_FOLDER, MAIN_SCRIPT, PERIODIC_RESTARTS,
                              SETTLED_RESTART, write_run_directory)
 from .liggghts_log import LogState, read_logs
 from .runner import LiggghtsError, run_liggghts
-from .vtk_files import write_pvd
+from wcmps.vtk_io import write_pvd
 
 RUN_METADATA = "run_metadata.json"
 SETUP_FILE = "dem_setup.json"
@@ -301,7 +301,7 @@ def reduce_to_reference(run_folder: str | Path, reference_dir: str | Path,
     times: field output times to keep, s (default: all); each must match an output time to
     within half a thermo interval. Raises ValueError if the result exceeds ``size_limit`` bytes.
     """
-    from .vtk_files import read_pvd
+    from wcmps.vtk_io import read_pvd
 
     run_folder, reference_dir = Path(run_folder), Path(reference_dir)
     setup = load_setup(run_folder / SETUP_FILE)

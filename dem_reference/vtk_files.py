@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from wcmps.vtk_io import read_pvd, write_pvd  # one .pvd implementation for both codes' series
 
 BLOCK_SIZE = 32768  # bytes of uncompressed data per zlib block, as VTK writes them
 VTK_TYPES = {np.dtype("float32"): "Float32", np.dtype("float64"): "Float64",

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time as wallclock
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Callable
 
 import numpy as np
 
@@ -18,7 +18,7 @@ from . import boundaries, eos, neighbours, operators, rheology, viscous
 from .errors import SceneError, SimulationError
 from .geometry import boundary_rows
 from .kernel import lattice_constants
-from .particles import FLUID, GHOST, Particles, remove
+from .particles import FLUID, Particles, remove
 from .scene import Scene
 
 DIMENSION = 2
@@ -386,10 +386,6 @@ def check_health(state: State, c: Constants) -> None:
 
 
 # ------------------------------------------------------------------ driver
-
-class Callback(Protocol):
-    def __call__(self, state: State, constants: Constants) -> None: ...
-
 
 @dataclass
 class Schedule:

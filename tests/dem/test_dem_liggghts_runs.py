@@ -18,7 +18,7 @@ from dem_reference.dumps import dump_files, read_dump
 from dem_reference.liggghts_log import read_logs
 from dem_reference.pipeline import partial_folder, reduce_to_reference, run_reference
 from dem_reference.runner import LiggghtsError, build_command, run_liggghts
-from dem_reference.vtk_files import read_pvd
+from wcmps.vtk_io import read_pvd
 
 
 @pytest.mark.liggghts

@@ -12,8 +12,6 @@ that an instantaneous release cannot have (the simulation is 5-10 % ahead there)
 this solver: 5.5 % / 8.0 % at a/20 and 7.4 % / 9.0 % at a/40 (1.125 in / 2.25 in series).
 """
 
-import shutil
-
 import numpy as np
 import pytest
 
