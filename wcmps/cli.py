@@ -33,6 +33,10 @@ def _run(args: argparse.Namespace) -> int:
         print(f"wcmps: output so far is in {result.out_dir}", file=sys.stderr)
         return EXIT_FAILED_RUN
     meta = result.metadata
+    cut = meta["particles"]["orifice_effective_width"]
+    if cut is not None and abs(cut - scene.geometry.orifice.width) > 1e-9:
+        print(f"wcmps: note: the orifice was cut as {cut * 1000:.4g} mm (whole lattice columns) for the "
+              f"{scene.geometry.orifice.width * 1000:.4g} mm asked", file=sys.stderr)
     print(f"wcmps: {meta['steps']} steps to t = {meta['time_reached_s']:.4g} s in {meta['wall_seconds']:.1f} s "
           f"({meta['particles']['total']} particles); results in {result.out_dir}")
     return 0

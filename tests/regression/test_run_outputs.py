@@ -141,3 +141,31 @@ def test_wall_time_limit_stops_and_keeps_output(tmp_path):
     assert result.status == "failed" and "wall-time limit" in result.message
     assert json.loads((tmp_path / "run.json").read_text())["status"] == "failed"
     assert len(read_pvd(tmp_path / "vtk" / "particles.pvd")) >= 1
+
+
+def test_cli_says_when_the_orifice_is_rounded(tmp_path, capsys):
+    scene = tmp_path / "scene.toml"
+    scene.write_text("""
+[scene]
+name = "rounded"
+[geometry]
+width = 0.05
+height = 0.05
+[geometry.orifice]
+center = 0.025
+width = 0.012
+[[block]]
+x = [0.0, 0.05]
+y = [0.0, 0.02]
+[material]
+density = 1000.0
+rheology = "newtonian"
+viscosity = 0.01
+[numerics]
+l0 = 0.005
+end_time = 0.002
+output_interval = 0.002
+""")
+    # 10 columns of 5 mm centred on 25 mm: the centres strictly inside (19, 31) mm are 22.5 and 27.5
+    assert cli.main(["run", str(scene), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    assert "cut as 10 mm" in capsys.readouterr().err
