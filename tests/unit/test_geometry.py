@@ -83,3 +83,13 @@ def test_remove_renumbers_ghost_references():
     ghosts = np.flatnonzero(after.kind == GHOST)
     before_ids = particles.id[particles.ghost_wall[particles.kind == GHOST]]
     assert np.array_equal(after.id[after.ghost_wall[ghosts]], before_ids)
+
+
+def test_shipped_silo_scene_has_the_papers_particle_count():
+    from wcmps import scene as scene_module
+    scene = scene_module.load("validation/cases/silo/scene.toml")
+    particles, info = geometry.build(scene)
+    assert info.fluid == 75 * 145  # 150 mm x 290 mm at l0 = 2 mm
+    assert info.total == 12511  # the paper: 12,510 grain, wall and ghost particles
+    assert info.plug > 0  # the orifice is closed while the fill settles
+    assert info.orifice_effective_width == pytest.approx(0.038)  # 19 columns, symmetric about the axis
