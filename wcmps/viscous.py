@@ -58,19 +58,59 @@ def pair_coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offse
         diagonal[i] = total
 
 
+@njit(cache=True)
+def _count_nonzero(coefficient, offsets, start, stop, counts):
+    for i in range(start, stop):
+        count = 0
+        for k in range(offsets[i], offsets[i + 1]):
+            if coefficient[k] != 0.0:
+                count += 1
+        counts[i + 1] = count
+
+
+@njit(parallel=True, cache=True)
+def _fill_compact(coefficient, offsets, neighbours, start, stop, compact_offsets, compact_neighbours,
+                  compact_coefficient):
+    for i in prange(start, stop):
+        slot = compact_offsets[i]
+        for k in range(offsets[i], offsets[i + 1]):
+            if coefficient[k] != 0.0:
+                compact_neighbours[slot] = neighbours[k]
+                compact_coefficient[slot] = coefficient[k]
+                slot += 1
+
+
+def compact_pairs(coefficient: np.ndarray, offsets: np.ndarray, neighbours: np.ndarray,
+                  start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nonzero c_ij only, as a CSR list of their own: (offsets (N+1,), neighbours, coefficient).
+
+    The Verlet list carries a skin (pairs beyond re, c_ij = 0) and the boundary neighbours (whose
+    coupling is in the diagonal); CG applies the matrix tens of times per step, so dropping those
+    entries once per solve saves their loads on every product."""
+    n = offsets.shape[0] - 1
+    counts = np.zeros(n + 1, dtype=np.int64)
+    _count_nonzero(coefficient, offsets, start, n, counts)
+    compact_offsets = np.cumsum(counts)
+    compact_neighbours = np.empty(compact_offsets[-1], dtype=neighbours.dtype)
+    compact_coefficient = np.empty(compact_offsets[-1])
+    _fill_compact(coefficient, offsets, neighbours, start, n, compact_offsets, compact_neighbours,
+                  compact_coefficient)
+    return compact_offsets, compact_neighbours, compact_coefficient
+
+
 @njit(parallel=True, cache=True)
 def apply_matrix(vector, coefficient, diagonal, offsets, neighbours, factor, start, stop, out):
-    """out_i = v_i + factor (D_ii v_i - sum_j c_ij v_j) for start <= i < stop; vector, out (N, 2).
+    """out_i = v_i + factor (D_ii v_i - sum_j c_ij v_j) for start <= i < stop; vector, out (N, 2);
+    (offsets, neighbours, coefficient) is a CSR list of the c_ij (zeros allowed, see compact_pairs).
     Rows outside the range (boundary particles) are left untouched (their velocity is 0)."""
     for i in prange(start, stop):
         sx = 0.0
         sy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             c = coefficient[k]
-            if c != 0.0:
-                j = neighbours[k]
-                sx += c * vector[j, 0]
-                sy += c * vector[j, 1]
+            j = neighbours[k]
+            sx += c * vector[j, 0]
+            sy += c * vector[j, 1]
         out[i, 0] = vector[i, 0] + factor * (diagonal[i] * vector[i, 0] - sx)
         out[i, 1] = vector[i, 1] + factor * (diagonal[i] * vector[i, 1] - sy)
 
@@ -178,10 +218,11 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
     diagonal = np.zeros(n)
     pair_coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, scale, start, n,
                       coefficient, diagonal)
+    compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours, start)
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
     u[:start] = 0.0
-    iterations = _conjugate_gradient(np.ascontiguousarray(rhs), u, coefficient, diagonal, offsets, neighbours,
-                                     factor, start, tolerance, max_iterations)
+    iterations = _conjugate_gradient(np.ascontiguousarray(rhs), u, compact_coefficient, diagonal, compact_offsets,
+                                     compact_neighbours, factor, start, tolerance, max_iterations)
     if iterations < 0:
         raise SimulationError(f"the implicit viscous solve did not converge in {max_iterations} iterations "
                               "(lower material.mu_max or numerics.cfl)")
