@@ -193,6 +193,8 @@ def _metadata(scene, info, c, state, wall, status, message, end_time) -> dict:
         "removed_through_orifice": state.removed_count,
         "lattice": {"n0": c.n0, "lambda_m2": c.laplacian_lambda, "re_m": c.re, "l0_m": c.l0},
         "sound_speed_m_per_s": c.c0,
+        "peak_speed_m_per_s": state.peak_speed,
+        "sound_speed_over_peak_speed": c.c0 / state.peak_speed if state.peak_speed > 0 else None,
         "numerics": {k: v for k, v in asdict(scene.numerics).items()},
         "material": {"density": scene.material.density, "rheology": scene.material.rheology,
                      **dict(scene.material.parameters)},

@@ -110,6 +110,7 @@ class State:
     viscous_change: np.ndarray | None = None  # u* - rhs of the last implicit solve (N, 2), m/s
     particle_steps: int = 0  # sum over steps of the particle count (throughput)
     first_step_seconds: float | None = None  # wall time of the first step (JIT compile or cache load)
+    peak_speed: float = 0.0  # m/s, largest fluid speed at the start of any step (c0 should be ~10x it)
 
 
 # ------------------------------------------------------------------ time-step size
@@ -253,6 +254,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         dt, bound = choose_dt(state, c, next_event)
     else:
         speed = max_speed(p)
+        state.peak_speed = max(state.peak_speed, speed)
         dt, bound = choose_dt(state, c, next_event, speed)
         nl = ensure_neighbours(state, c, dt, speed)
         update_viscosity(state, c, nl, with_strain_rate)
