@@ -71,6 +71,19 @@ def case_scene(group: str, key: str, value, end_time: float, settle_max: float |
     return raw
 
 
+def default_value(group: str, key: str):
+    """The shipped scene's value of ``group.key`` (the scene schema's default if it leaves it out)."""
+    from wcmps import scene as scene_module
+
+    target = scene_module._thaw(scene_module.load(SCENE).raw)
+    for part in group.split("."):
+        target = target.get(part, {})
+    if key in target:
+        return target[key]
+    schema = {"numerics": scene_module.NUMERICS_SCHEMA}.get(group, {})
+    return schema[key].default if key in schema else None
+
+
 def steady_rate(discharge_csv: Path) -> float | None:
     """Mean discharge rate (kg/s per m) over the second half of the run, from discharge.csv."""
     if not discharge_csv.is_file():
@@ -116,17 +129,26 @@ def run_case(name: str, value, raw: dict, out: Path, wall_time_limit: float) -> 
         "wall_seconds": wall,
         "steps": meta.get("steps"),
         "particle_steps_per_second": meta.get("particle_steps_per_second_after_first"),
+        "particles": (meta.get("particles") or {}).get("total"),
+        "dt_bound_counts": meta.get("dt_bound_counts"),
+        "mean_cg_iterations": (meta.get("implicit_viscous_solves") or {}).get("mean_iterations"),
+        "peak_speed_m_per_s": meta.get("peak_speed_m_per_s"),
+        "wall_collisions": meta.get("wall_collisions"),
     }
 
 
 def table(results: list[dict]) -> str:
-    rows = ["| sweep | value | outcome | rate (kg/s/m) | t reached (s) | wall (s) | message |",
-            "| --- | --- | --- | --- | --- | --- | --- |"]
+    rows = ["| sweep | value | outcome | rate (kg/s/m) | t reached (s) | wall (s) | steps | CG its/step | message |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+    def number(value, spec):
+        return "" if value is None else format(value, spec)
+
     for r in results:
-        rate = "" if r["discharge_rate_kg_per_s_per_m"] is None else f"{r['discharge_rate_kg_per_s_per_m']:.3g}"
-        reached = "" if r["time_reached_s"] is None else f"{r['time_reached_s']:.3g}"
-        rows.append(f"| {r['sweep']} | {r['value']} | {r['outcome']} | {rate} | {reached} | "
-                    f"{r['wall_seconds']:.0f} | {r['message']} |")
+        rows.append(f"| {r['sweep']} | {r['value']} | {r['outcome']} | "
+                    f"{number(r['discharge_rate_kg_per_s_per_m'], '.3g')} | {number(r['time_reached_s'], '.3g')} | "
+                    f"{r['wall_seconds']:.0f} | {number(r['steps'], 'd')} | {number(r['mean_cg_iterations'], '.1f')} | "
+                    f"{r['message']} |")
     return "\n".join(rows)
 
 
@@ -142,16 +164,24 @@ def main() -> None:
     unknown = [n for n in names if n not in SWEEPS]
     if unknown:
         parser.error(f"unknown sweep {unknown[0]!r}; valid: {', '.join(SWEEPS)}")
-    results = []
+    args.out.mkdir(parents=True, exist_ok=True)
+    results, default_result = [], None
     for name in names:
         group, key, values = SWEEPS[name]
         for value in values:
-            raw = case_scene(group, key, value, args.end_time, args.settle_max)
-            results.append(run_case(name, value, raw, args.out, args.wall_time_limit))
+            if value == default_value(group, key):
+                # Every sweep passes through the defaults: run that case once and list it in each.
+                if default_result is None:
+                    raw = case_scene(group, key, value, args.end_time, args.settle_max)
+                    default_result = run_case("default", "", raw, args.out, args.wall_time_limit)
+                results.append(default_result | {"sweep": name, "value": f"{value} (default)"})
+            else:
+                raw = case_scene(group, key, value, args.end_time, args.settle_max)
+                results.append(run_case(name, value, raw, args.out, args.wall_time_limit))
             print(json.dumps(results[-1]), file=sys.stderr, flush=True)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "stability.json").write_text(json.dumps(results, indent=2))
-    (args.out / "stability.md").write_text(table(results) + "\n")
+            # Written after every case, so an interrupted sweep keeps what it measured.
+            (args.out / "stability.json").write_text(json.dumps(results, indent=2))
+            (args.out / "stability.md").write_text(table(results) + "\n")
     print(json.dumps(results, indent=2))
 
 
