@@ -1,0 +1,279 @@
+"""Observables on inputs with known answers, through both paths: gridded fields (the DEM's) and
+particle clouds coarse-grained onto the same grid (WC-MPS's); discharge and steady rate;
+CSV/VTK round trips; one-line errors for unusable input."""
+
+import json
+import math
+
+import meshio
+import numpy as np
+import pytest
+from scipy.special import erfc
+
+from dem_reference.coarse_grain import Fields, Grid
+from validation import ValidationError
+from validation import observables as obs
+
+WIDTH, SIGMA, SPACING, RHO = 0.15, 0.003, 0.002, 950.0
+GRID = Grid.covering((0.0, WIDTH), (-0.02, 0.2), SPACING)
+
+
+def tilted(x):
+    """A surface rising 1 in 3.3 across the silo: 0.1 m at the axis."""
+    return 0.1 + 0.3 * (x - 0.075)
+
+
+def gridded(density, velocity_y, time=0.0):
+    ny, nx = GRID.ny, GRID.nx
+    velocity = np.zeros((ny, nx, 3))
+    velocity[:, :, 1] = velocity_y
+    return Fields(time=time, grid=GRID, depth=0.04, solid_fraction=density / 1583.0, bulk_density=density,
+                  velocity=velocity)
+
+
+def lattice_cloud(l0, top):
+    """Particle centres of an l0 lattice over the silo width below the height function ``top``."""
+    xs, ys = np.meshgrid((np.arange(round(WIDTH / l0)) + 0.5) * l0, (np.arange(round(0.2 / l0)) + 0.5) * l0)
+    keep = ys < top(xs)
+    return np.column_stack([xs[keep], ys[keep]])
+
+
+# ------------------------------------------------------------------ free surface
+
+
+def test_gridded_surface_of_a_smoothed_tilted_step():
+    """A Gaussian-smoothed step has half its value exactly on the step, so h(x) = tilted(x).
+    Linear interpolation of the erfc between 2 mm points errs by at most
+    (h^2/8) max|f''| / |f'| ~ 0.04 mm for sigma = 3 mm."""
+    x, y = np.meshgrid(GRID.x, GRID.y)
+    density = RHO * 0.5 * erfc((y - tilted(x)) / (math.sqrt(2.0) * SIGMA))
+    fields = gridded(density, 0.0)
+    assert obs.settled_bulk_density(fields) == pytest.approx(RHO, rel=1e-6)
+    surface = obs.free_surface(fields, 0.5 * RHO)
+    assert np.abs(surface.height - tilted(surface.x)).max() < 0.05e-3
+    np.testing.assert_array_equal(surface.x, GRID.x)
+
+
+def test_surface_of_an_empty_column_is_the_bed_and_of_a_full_one_the_grid_top():
+    density = np.full((GRID.ny, GRID.nx), RHO)
+    density[:, :10] = 0.0                         # empty columns
+    density[GRID.y < 0.05, 10:20] = RHO           # a layer (the rest of these columns is full)
+    surface = obs.free_surface(gridded(density, 0.0), 0.5 * RHO, bed=0.0)
+    assert np.all(surface.height[:10] == 0.0)
+    assert np.all(surface.height[10:] == GRID.y[-1])
+
+
+def test_surface_ignores_material_below_the_bed():
+    """The falling jet below the orifice is not part of the fill."""
+    density = np.where(GRID.y[:, None] < 0.0, RHO, 0.0) * np.ones((1, GRID.nx))
+    surface = obs.free_surface(gridded(density, 0.0), 0.5 * RHO, bed=0.0)
+    assert np.all(surface.height == 0.0)
+
+
+def test_particle_surface_of_a_tilted_fill():
+    """Particles (l0 = 1 mm) filling the silo below the tilted line, coarse-grained as WC-MPS
+    particles are: the lattice staircase (steps of l0) is averaged over 6 columns by the 3 mm
+    kernel, and a tilted half-plane smoothed by an isotropic kernel has its half level on the
+    line, so h(x) = tilted(x) to well within l0/10, away from the walls (3 sigma), where the
+    mirror image of the slope forms a kink the kernel rounds."""
+    l0 = 0.001
+    position = lattice_cloud(l0, tilted)
+    fields = obs.particles_to_fields(position, np.zeros_like(position), RHO * l0 ** 2, RHO, GRID, SIGMA, 0.0)
+    settled = obs.settled_bulk_density(fields)
+    assert settled == pytest.approx(RHO, rel=1e-3)      # each particle carries rho0 l0^2 per metre
+    surface = obs.free_surface(fields, 0.5 * settled)
+    inner = (surface.x > 3 * SIGMA) & (surface.x < WIDTH - 3 * SIGMA)
+    assert np.abs(surface.height - tilted(surface.x))[inner].max() < 0.1 * l0
+
+
+def test_particle_surface_of_a_wcmps_snapshot_is_the_fill_top(tiny_run, self_reference):
+    """The settled-fill snapshot (t = 0) of the tiny silo, filled to 0.12 m: the surface read
+    through the particle path is the block top to within l0/20 = 0.3 mm (the lattice's rows,
+    6 mm apart, leave a 0.7 % density ripple under a 3 mm kernel)."""
+    reference = obs.load_reference(self_reference)
+    run = obs.open_particle_run(tiny_run)
+    fields = obs.particle_fields(run, [], reference.grid, reference.kernel_width)[0]
+    surface = obs.free_surface(fields, 0.5 * obs.settled_bulk_density(fields))
+    assert fields.time == 0.0
+    assert np.abs(surface.height - 0.12).max() < 0.006 / 20
+
+
+# ------------------------------------------------------------------ vertical velocity
+
+
+def parabola(x, speed=0.3, half_width=0.1):
+    return -speed * (1.0 - ((x - 0.075) / half_width) ** 2)
+
+
+def test_gridded_velocity_profile_of_a_parabola_linear_in_height():
+    """v_y = parabola(x) (1 + (y - z)/L): a linear profile in y has its band mean at the band's
+    centre, exactly, since rho and rho v are linear between grid points; and z = 20 mm lies
+    between grid points (y = 19 and 21 mm), so this also checks the band's ends."""
+    x, y = np.meshgrid(GRID.x, GRID.y)
+    for level in (0.02, 0.08):
+        velocity = parabola(x) * (1.0 + (y - level) / 0.05)
+        profile = obs.vertical_velocity_profile(gridded(np.full_like(x, RHO), velocity), level, 0.005)
+        np.testing.assert_allclose(profile.vertical_velocity, parabola(GRID.x), rtol=1e-12, atol=1e-15)
+        assert profile.level == level and profile.band == 0.005
+
+
+def test_velocity_profile_is_mass_weighted():
+    """Two layers meeting at 20 mm (between the grid points at 19 and 21 mm) in the band
+    [15, 25] mm: the lower one at -1 m/s, the upper one three times denser at -3 m/s. Density
+    and momentum ramp linearly from 19 to 21 mm, so the trapezoids give mass 4 + 4 + 12 = 20
+    and momentum -4 - 10 - 36 = -50 (units rho mm): -2.5 m/s, where an unweighted mean of the
+    velocity over the band is -2 m/s."""
+    y = GRID.y[:, None] * np.ones((1, GRID.nx))
+    upper = (y > 0.020) & (y < 0.030)
+    lower = (y < 0.020) & (y > 0.010)
+    density = np.where(upper, 3 * RHO, np.where(lower, RHO, 0.0))
+    velocity = np.where(upper, -3.0, np.where(lower, -1.0, 0.0))
+    profile = obs.vertical_velocity_profile(gridded(density, velocity), 0.02, 0.005)
+    np.testing.assert_allclose(profile.vertical_velocity, -2.5, rtol=1e-12)
+
+
+def test_velocity_profile_is_undefined_where_the_band_is_empty():
+    density = np.full((GRID.ny, GRID.nx), RHO)
+    density[:, :5] = 0.0
+    profile = obs.vertical_velocity_profile(gridded(density, -1.0), 0.08, 0.005)
+    assert np.all(np.isnan(profile.vertical_velocity[:5]))
+    np.testing.assert_allclose(profile.vertical_velocity[5:], -1.0)
+
+
+def test_particle_velocity_profile_of_a_parabola():
+    """Particles (l0 = 1 mm) with v_y = parabola(x): coarse-graining convolves the profile with
+    the kernel (a Gaussian of sigma, integrated over 2 mm cells), which adds
+    (sigma^2 + h^2/12) / R^2 to a parabola's 1 - ((x - xc)/R)^2 (0.1 % of v here). The
+    extracted profile is that smoothed parabola to 1e-4 of v, away from the walls (3 sigma)."""
+    l0 = 0.001
+    position = lattice_cloud(l0, lambda x: np.full_like(x, 0.15))
+    velocity = np.column_stack([np.zeros(len(position)), parabola(position[:, 0])])
+    fields = obs.particles_to_fields(position, velocity, RHO * l0 ** 2, RHO, GRID, SIGMA, 0.5)
+    inner = (GRID.x > 3 * SIGMA) & (GRID.x < WIDTH - 3 * SIGMA)
+    smoothing = (SIGMA ** 2 + SPACING ** 2 / 12) / 0.1 ** 2
+    for level in (0.02, 0.08):
+        profile = obs.vertical_velocity_profile(fields, level, 0.005)
+        smoothed = parabola(GRID.x) + 0.3 * smoothing   # less downward: the kernel averages in the slower sides
+        assert np.abs(profile.vertical_velocity - smoothed)[inner].max() < 1e-4 * 0.3
+        # and the smoothing is really there: the raw parabola is off by ~0.1 % of v
+        assert np.abs(profile.vertical_velocity - parabola(GRID.x))[inner].min() > 0.5 * smoothing * 0.3
+
+
+def test_velocity_band_outside_the_grid_is_refused():
+    with pytest.raises(ValidationError, match="outside"):
+        obs.vertical_velocity_profile(gridded(np.full((GRID.ny, GRID.nx), RHO), 0.0), 0.198, 0.005)
+
+
+# ------------------------------------------------------------------ discharge
+
+
+def discharge_with_rate(rate=12.0, mass0=40.0, end=1.0):
+    """M(t) = M0 - rate t^2 / (2 t1) up to t1 = 0.1 s (the flow starting), then linear at
+    ``rate``; sampled every 0.01 s."""
+    t = np.round(np.arange(0.0, end + 1e-9, 0.01), 10)
+    t1 = 0.1
+    out = np.where(t < t1, rate * t ** 2 / (2 * t1), rate * (t - t1 / 2))
+    return obs.Discharge(time=t, mass_inside=mass0 - out, discharged=out)
+
+
+def test_steady_rate_is_the_slope_after_the_transient():
+    discharge = discharge_with_rate()
+    steady = obs.steady_rate(discharge, obs.steady_window(float(discharge.time[-1])))
+    assert steady.rate == pytest.approx(12.0, rel=1e-9)
+    assert steady.window == (0.2, 1.0) and steady.samples == 81
+    assert steady.residual < 1e-9
+    # the central-difference rate is the true one wherever M(t) is linear on both sides
+    linear = discharge.time > 0.11
+    np.testing.assert_allclose(discharge.rate[linear], 12.0, rtol=1e-9)
+
+
+def test_steady_window_of_a_short_run_is_its_second_half():
+    assert obs.steady_window(0.3) == (0.15, 0.3)
+    assert obs.steady_window(1.0) == (0.2, 1.0)
+    assert obs.steady_window(1.0, start=0.3, end=0.8) == (0.3, 0.8)
+
+
+def test_steady_rate_needs_samples():
+    with pytest.raises(ValidationError, match="at least 3"):
+        obs.steady_rate(discharge_with_rate(), (0.5, 0.51))
+
+
+def test_dem_discharge_is_converted_to_per_metre(tmp_path):
+    from dem_reference.discharge import DischargeRecord, write_discharge_csv
+
+    reference = discharge_with_rate()
+    write_discharge_csv(tmp_path / "discharge.csv", DischargeRecord(
+        reference.time, reference.discharged * 0.04, reference.mass_inside * 0.04))
+    read = obs.read_dem_discharge(tmp_path / "discharge.csv", 0.04)
+    np.testing.assert_allclose(read.mass_inside, reference.mass_inside, rtol=1e-9)
+    np.testing.assert_allclose(read.discharged, reference.discharged, rtol=1e-9, atol=1e-12)
+
+
+# ------------------------------------------------------------------ writing, reading, errors
+
+
+def small_observables():
+    x, y = np.meshgrid(GRID.x, GRID.y)
+    fields = [gridded(RHO * 0.5 * erfc((y - tilted(x) + 0.01 * t) / (math.sqrt(2) * SIGMA)), parabola(x), t)
+              for t in (0.0, 0.4, 0.5)]
+    plan = obs.Plan(surface_times=(0.4, 0.5), velocity_time=0.5)
+    return obs.observe(fields, discharge_with_rate(), plan, "synthetic"), plan
+
+
+def test_observables_round_trip_through_csv_and_vtk(tmp_path):
+    observed, plan = small_observables()
+    folder = obs.write_observables(tmp_path / "obs", observed, snapshots=True)
+    surfaces = obs.read_surfaces(folder)
+    assert [s.time for s in surfaces] == [0.4, 0.5]
+    for written, read in zip(observed.surfaces, surfaces):
+        np.testing.assert_allclose(read.height, written.height, rtol=1e-8)
+        assert read.threshold == pytest.approx(0.5 * RHO, rel=1e-8)
+    velocities = obs.read_velocities(folder)
+    assert [(v.time, v.level) for v in velocities] == [(0.5, 0.02), (0.5, 0.08)]
+    np.testing.assert_allclose(velocities[0].vertical_velocity, observed.velocities[0].vertical_velocity, rtol=1e-8)
+    steady, settled = obs.read_steady(folder)
+    assert steady.rate == pytest.approx(12.0, rel=1e-8) and settled == pytest.approx(RHO, rel=1e-8)
+    np.testing.assert_allclose(obs.read_discharge(folder).mass_inside, observed.discharge.mass_inside, rtol=1e-8)
+    # the VTK polylines: n points, n - 1 segments, the same values
+    line = meshio.read(folder / "surface_00001.vtu")
+    assert line.cells[0].type == "line" and len(line.cells[0].data) == GRID.nx - 1
+    np.testing.assert_allclose(line.points[:, 1], observed.surfaces[1].height, rtol=1e-12)
+    np.testing.assert_allclose(line.point_data["height"], observed.surfaces[1].height, rtol=1e-12)
+    velocity_line = meshio.read(folder / "vertical_velocity_z80mm.vtu")
+    np.testing.assert_allclose(velocity_line.points[:, 1], 0.08)
+    np.testing.assert_allclose(velocity_line.point_data["velocity"][:, 1], observed.velocities[1].vertical_velocity)
+    assert len(meshio.read(folder / "discharge.vtu").points) == observed.discharge.time.size
+    from wcmps.vtk_io import read_pvd
+    assert [t for t, _ in read_pvd(folder / "surface.pvd")] == [0.4, 0.5]
+
+
+def test_a_time_outside_the_series_is_one_clear_line():
+    x, y = np.meshgrid(GRID.x, GRID.y)
+    fields = [gridded(np.where(y < 0.1, RHO, 0.0), 0.0, t) for t in (0.0, 0.1)]
+    with pytest.raises(ValidationError) as error:
+        obs.observe(fields, discharge_with_rate(), obs.Plan(surface_times=(0.4,), velocity_time=0.1), "run X")
+    assert str(error.value) == "run X has no snapshot at t = 0.4 s (its snapshots span 0 to 0.1 s)"
+
+
+def test_a_wcmps_series_without_the_kind_field_is_refused(tiny_run, tmp_path):
+    """A copy of a run whose snapshots lost the ``kind`` field."""
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(tiny_run, copy)
+    for path in (copy / "vtk").glob("*.vtu"):
+        mesh = meshio.read(path)
+        del mesh.point_data["kind"]
+        meshio.write(path, mesh)
+    reference_grid = Grid.covering((0.0, WIDTH), (-0.02, 0.14), SPACING)
+    with pytest.raises(ValidationError, match=r"has no point field 'kind' \(the observables need kind, velocity\)"):
+        obs.observe_particle_run(copy, reference_grid, SIGMA, obs.Plan(surface_times=(0.05,), velocity_time=0.05))
+
+
+def test_a_missing_or_incomplete_reference_is_refused(tmp_path, self_reference):
+    with pytest.raises(ValidationError, match="does not exist"):
+        obs.load_reference(tmp_path / "nowhere")
+    (tmp_path / "partial").mkdir()
+    (tmp_path / "partial" / "dem_setup.json").write_text(json.dumps({"depth": 0.04, "coarse_grain_width": 0.003}))
+    with pytest.raises(ValidationError, match=r"incomplete: fields/fields.pvd is missing"):
+        obs.load_reference(tmp_path / "partial")

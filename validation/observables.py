@@ -1,0 +1,583 @@
+"""Observables of a silo discharge (METHOD.md section 8), one implementation for both codes.
+
+Both codes are reduced to depth-averaged fields on the same regular grid, and every observable
+is then read off those fields by the same functions:
+
+- DEM: the stored reference's coarse-grained fields (``dem_reference.coarse_grain``, a
+  cell-integrated Gaussian of width sigma = 3 mm on a 2 mm grid, side walls folded).
+- WC-MPS: the granular ("fluid", ``kind == 0``) particles of each ``.vtu`` snapshot go through
+  the very same :func:`dem_reference.coarse_grain.coarse_grain`, on the reference's grid with
+  the reference's kernel width, each particle carrying the mass rho0 l0^2 of its lattice cell
+  per metre of depth (depth D = 1 m), so that ``bulk_density`` (kg/m^3) means the same thing.
+
+Definitions (SI units; x across the width, y vertical with the bed at y = 0):
+
+- Settled bulk density rho_b of a series: the median of ``bulk_density`` over the grid points
+  whose value is at least half the field's 99th percentile, in the earliest snapshot (the
+  settled fill at t = 0). The median of the filled points is the interior value; the edge rows
+  the kernel smears, a minority of the points, do not move it.
+- Free surface h(x): in each grid column the highest height where ``bulk_density`` falls to
+  ``SURFACE_FRACTION`` (one half) of rho_b, by linear interpolation between the last grid point
+  at or above the threshold and the one above it; only points at or above the bed count, and a
+  column with none at the threshold is empty (h = bed). Half the bulk value is where a
+  kernel-smoothed step sits at the step itself, whatever the step's height, so the two codes'
+  slightly different bulk densities (DEM packing vs rho0 with 1 % weak compression) do not
+  shift h. Common x grid: the reference grid's column centres.
+- Vertical-velocity profile v(x) at height z: the mass-weighted mean of the vertical velocity
+  over the band [z - b, z + b] (b = ``DEFAULT_BAND`` = 5 mm, a parameter), i.e.
+  integral(rho v dy) / integral(rho dy) with rho and rho v linear between grid points (exact
+  for a linear profile in y); NaN where the band holds no mass. The paper's "v_z" is the
+  vertical component, the solver's y.
+- Discharge: mass inside the silo M(t) and discharged mass, kg per metre of depth (the DEM's
+  full-depth masses divided by its depth); rate -dM/dt by central differences; steady rate
+  -slope of a least-squares line through M(t) over the window [0.2 s, end of the common data]
+  (``steady_window``: after the start-up transient, the first grains needing ~0.05 s to leave
+  and the flow ~0.1 s to establish; a run shorter than 0.4 s uses its second half).
+
+Each observable is written as CSV and as a VTK polyline (``.vtu`` of line segments, meshio),
+with a ``.pvd`` collection for the surface series; :func:`write_observables`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from dem_reference.coarse_grain import Fields, Grid, coarse_grain, read_fields, write_fields
+from wcmps.vtk_io import read_pvd, write_pvd
+
+from . import ValidationError
+
+SURFACE_FRACTION = 0.5      # the surface is where bulk density falls to this fraction of rho_b
+DEFAULT_BAND = 0.005        # m, half-width of the band v(x) is averaged over
+SURFACE_TIMES = (0.4, 0.5, 0.6, 0.7)   # s, the paper's surface-profile times
+VELOCITY_TIME = 0.5         # s, the paper's velocity-profile time
+VELOCITY_HEIGHTS = (0.02, 0.08)        # m above the bed
+STEADY_START = 0.2          # s, start of the steady-rate window
+TIME_TOLERANCE = 1e-3       # s, how far a snapshot's time may be from the time asked for
+WCMPS_FIELDS = ("kind", "velocity")    # point fields of a WC-MPS snapshot the observables need
+DEM_FIELDS = ("solid_fraction", "bulk_density", "velocity")
+
+
+# ------------------------------------------------------------------ data
+
+
+@dataclass(frozen=True)
+class SurfaceProfile:
+    """h(x) at one time: x, height (nx,) m; threshold: the bulk density defining it, kg/m^3."""
+
+    time: float
+    x: np.ndarray
+    height: np.ndarray
+    threshold: float
+
+
+@dataclass(frozen=True)
+class VelocityProfile:
+    """Vertical velocity (nx,) m/s (negative downwards) across x (nx,) m, averaged over the band
+    [level - band, level + band] m, at one time (s)."""
+
+    time: float
+    level: float
+    band: float
+    x: np.ndarray
+    vertical_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class Discharge:
+    """Mass inside the silo and discharged, kg per metre of depth, at times (n,) s."""
+
+    time: np.ndarray
+    mass_inside: np.ndarray
+    discharged: np.ndarray
+
+    @property
+    def rate(self) -> np.ndarray:
+        """-dM/dt (n,), kg/s per metre (central differences, one-sided at the ends)."""
+        if self.time.size < 2:
+            return np.zeros_like(self.time)
+        return -np.gradient(self.mass_inside, self.time)
+
+
+@dataclass(frozen=True)
+class SteadyRate:
+    """rate: kg/s per metre; window (start, end) s; samples in it; residual: rms misfit, kg/m."""
+
+    rate: float
+    window: tuple[float, float]
+    samples: int
+    residual: float
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What to observe: surface times and the velocity time (s), velocity levels and band (m),
+    the steady-rate window start and end (s; end None = end of the data), the surface fraction
+    and bed height (m), and how far a snapshot's time may be from the time asked for (s)."""
+
+    surface_times: tuple[float, ...] = SURFACE_TIMES
+    velocity_time: float = VELOCITY_TIME
+    velocity_levels: tuple[float, ...] = VELOCITY_HEIGHTS
+    band: float = DEFAULT_BAND
+    steady_start: float = STEADY_START
+    steady_end: float | None = None
+    surface_fraction: float = SURFACE_FRACTION
+    bed: float = 0.0
+    time_tolerance: float = TIME_TOLERANCE
+
+    @property
+    def times(self) -> tuple[float, ...]:
+        """Every time a snapshot is needed at (sorted, without repeats)."""
+        return tuple(sorted(set(self.surface_times) | {self.velocity_time}))
+
+
+@dataclass
+class Observables:
+    """Everything one code's run gives: profiles, discharge, steady rate, the settled bulk
+    density (kg/m^3) the surface was defined with, and the fields at the plan's times."""
+
+    surfaces: list[SurfaceProfile]
+    velocities: list[VelocityProfile]
+    discharge: Discharge
+    steady: SteadyRate
+    settled_density: float
+    snapshots: list[Fields]
+
+
+# ------------------------------------------------------------------ observables of fields
+
+
+def settled_bulk_density(fields: Fields) -> float:
+    """rho_b, kg/m^3: median bulk density over the points at least half the field's 99th
+    percentile (module docstring). Raises ValidationError for a field without material."""
+    density = fields.bulk_density
+    top = float(np.percentile(density, 99.0))
+    if not top > 0.0:
+        raise ValidationError(f"the fields at t = {fields.time:g} s hold no material (bulk density is "
+                              "zero almost everywhere), so there is no settled fill to measure")
+    return float(np.median(density[density >= 0.5 * top]))
+
+
+def free_surface(fields: Fields, threshold: float, bed: float = 0.0) -> SurfaceProfile:
+    """h(x), m, per grid column: the highest height at or above ``bed`` where bulk_density
+    (ny, nx) crosses ``threshold`` (kg/m^3) from above, linear between grid points; ``bed``
+    for a column with no point at the threshold; the top grid point if the column is full."""
+    y = fields.grid.y
+    rows = np.flatnonzero(y >= bed - 1e-12)
+    density, heights = fields.bulk_density[rows], y[rows]
+    dense = density >= threshold                                   # (m, nx)
+    count = dense.shape[0]
+    top = count - 1 - np.argmax(dense[::-1], axis=0)               # highest dense row per column
+    height = np.full(fields.grid.nx, float(bed))
+    filled = dense.any(axis=0)
+    interior = filled & (top < count - 1)
+    columns = np.flatnonzero(interior)
+    below, above = density[top[columns], columns], density[top[columns] + 1, columns]
+    # below >= threshold > above, so the fraction lies in [0, 1)
+    height[columns] = heights[top[columns]] + (below - threshold) / (below - above) * fields.grid.spacing
+    height[filled & (top == count - 1)] = heights[-1]
+    return SurfaceProfile(time=fields.time, x=fields.grid.x, height=height, threshold=float(threshold))
+
+
+def _linear_in_y(values: np.ndarray, y: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """values (ny, nx) on grid heights y (ny,), linearly interpolated to nodes (k,): (k, nx)."""
+    low = np.clip(np.searchsorted(y, nodes, side="right") - 1, 0, y.size - 2)
+    fraction = ((nodes - y[low]) / (y[low + 1] - y[low]))[:, None]
+    return (1.0 - fraction) * values[low] + fraction * values[low + 1]
+
+
+def _trapezoid(values: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Trapezoid rule along axis 0: values (k, nx) at nodes (k,) -> (nx,)."""
+    return (0.5 * (values[1:] + values[:-1]) * np.diff(nodes)[:, None]).sum(axis=0)
+
+
+def vertical_velocity_profile(fields: Fields, level: float, band: float = DEFAULT_BAND) -> VelocityProfile:
+    """Mass-weighted vertical velocity (nx,) m/s over [level - band, level + band] (m):
+    integral(rho v_y dy) / integral(rho dy), rho and rho v_y linear between grid points, so
+    the integrals are exact trapezoids on the band's ends and the grid heights inside it."""
+    y = fields.grid.y
+    low, high = level - band, level + band
+    if band <= 0.0 or low < y[0] - 1e-12 or high > y[-1] + 1e-12:
+        raise ValidationError(f"the velocity band {low * 1000:.4g} to {high * 1000:.4g} mm lies outside the "
+                              f"fields' grid ({y[0] * 1000:.4g} to {y[-1] * 1000:.4g} mm) or is empty")
+    nodes = np.concatenate(([low], y[(y > low) & (y < high)], [high]))
+    density = _linear_in_y(fields.bulk_density, y, nodes)
+    momentum = _linear_in_y(fields.bulk_density * fields.velocity[:, :, 1], y, nodes)
+    mass = _trapezoid(density, nodes)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        velocity = np.where(mass > 0.0, _trapezoid(momentum, nodes) / mass, np.nan)
+    return VelocityProfile(time=fields.time, level=float(level), band=float(band), x=fields.grid.x,
+                           vertical_velocity=velocity)
+
+
+def steady_window(last_time: float, start: float = STEADY_START, end: float | None = None) -> tuple[float, float]:
+    """(start, end) s of the steady-rate fit: [start, end or last_time]; a run ending before
+    2 x start (0.4 s by default) uses its second half instead."""
+    end = last_time if end is None else min(end, last_time)
+    if end < 2.0 * start:
+        start = 0.5 * end
+    return float(start), float(end)
+
+
+def steady_rate(discharge: Discharge, window: tuple[float, float]) -> SteadyRate:
+    """-slope of the least-squares line through M(t) in ``window`` (s): kg/s per metre."""
+    chosen = (discharge.time >= window[0] - 1e-9) & (discharge.time <= window[1] + 1e-9)
+    if chosen.sum() < 3:
+        raise ValidationError(f"the steady-rate window {window[0]:g} to {window[1]:g} s holds "
+                              f"{int(chosen.sum())} discharge samples; it needs at least 3")
+    time, mass = discharge.time[chosen], discharge.mass_inside[chosen]
+    slope, intercept = np.polyfit(time, mass, 1)
+    residual = float(np.sqrt(np.mean((mass - (slope * time + intercept)) ** 2)))
+    return SteadyRate(rate=float(-slope), window=(float(window[0]), float(window[1])),
+                      samples=int(chosen.sum()), residual=residual)
+
+
+def pick(series: Sequence[Fields], time: float, tolerance: float, source: str) -> Fields:
+    """The fields of ``series`` at ``time`` (s, within ``tolerance``), or a ValidationError."""
+    if not series:
+        raise ValidationError(f"{source} holds no snapshots")
+    times = np.array([fields.time for fields in series])
+    nearest = int(np.argmin(np.abs(times - time)))
+    if abs(times[nearest] - time) > tolerance:
+        raise ValidationError(f"{source} has no snapshot at t = {time:g} s (its snapshots span "
+                              f"{times.min():g} to {times.max():g} s)")
+    return series[nearest]
+
+
+def observe(series: Sequence[Fields], discharge: Discharge, plan: Plan, source: str,
+            window: tuple[float, float] | None = None) -> Observables:
+    """Every observable of one code: ``series`` holds the earliest (settled) snapshot and one
+    at each of the plan's times; window (s) overrides the plan's steady-rate window (the
+    campaign passes the one common to both codes)."""
+    ordered = sorted(series, key=lambda fields: fields.time)
+    settled = settled_bulk_density(ordered[0])
+    threshold = plan.surface_fraction * settled
+    surfaces = [free_surface(pick(ordered, t, plan.time_tolerance, source), threshold, plan.bed)
+                for t in plan.surface_times]
+    at_velocity_time = pick(ordered, plan.velocity_time, plan.time_tolerance, source)
+    velocities = [vertical_velocity_profile(at_velocity_time, level + plan.bed, plan.band)
+                  for level in plan.velocity_levels]
+    if discharge.time.size == 0:
+        raise ValidationError(f"the discharge record of {source} is empty")
+    window = window or steady_window(float(discharge.time[-1]), plan.steady_start, plan.steady_end)
+    snapshots = [pick(ordered, t, plan.time_tolerance, source) for t in plan.times]
+    return Observables(surfaces=surfaces, velocities=velocities, discharge=discharge,
+                       steady=steady_rate(discharge, window), settled_density=settled,
+                       snapshots=snapshots)
+
+
+# ------------------------------------------------------------------ particles -> fields
+
+
+def particles_to_fields(position: np.ndarray, velocity: np.ndarray, particle_mass: float, density: float,
+                        grid: Grid, width: float, time: float) -> Fields:
+    """Depth-averaged fields of WC-MPS particles on ``grid`` (the same coarse-graining as the
+    DEM, side walls folded). position (N, 2 or 3) m; velocity (N, 2 or 3) m/s; particle_mass:
+    rho0 l0^2, kg per metre of depth; density: rho0, kg/m^3, which makes ``solid_fraction`` the
+    fill fraction (1 in the bulk); width: kernel sigma, m; depth D = 1 m."""
+    count = position.shape[0]
+    velocity3 = np.zeros((count, 3))
+    velocity3[:, :velocity.shape[1]] = velocity[:, :3]
+    mass = np.full(count, float(particle_mass))
+    return coarse_grain(position[:, :2], velocity3, mass, mass / density, grid, width, depth=1.0,
+                        time=time, fold_x=True)
+
+
+# ------------------------------------------------------------------ reading both codes' output
+
+
+@dataclass(frozen=True)
+class ParticleRun:
+    """A ``wcmps run`` folder: snapshot (time s, path) entries, l0 (m), rho0 (kg/m^3),
+    and its run.json."""
+
+    folder: Path
+    entries: list[tuple[float, Path]]
+    l0: float
+    density: float
+    metadata: dict
+
+    @property
+    def particle_mass(self) -> float:
+        """rho0 l0^2, kg per metre of depth (the mass of one lattice cell)."""
+        return self.density * self.l0 ** 2
+
+
+def open_particle_run(folder: str | Path) -> ParticleRun:
+    """Check and open a ``wcmps run`` folder (run.json, vtk/particles.pvd)."""
+    folder = Path(folder)
+    run_json, pvd = folder / "run.json", folder / "vtk" / "particles.pvd"
+    for path in (run_json, pvd):
+        if not path.is_file():
+            raise ValidationError(f"{folder} is not a complete wcmps run: {path.name} is missing")
+    metadata = json.loads(run_json.read_text())
+    try:
+        l0, density = float(metadata["lattice"]["l0_m"]), float(metadata["material"]["density"])
+    except (KeyError, TypeError):
+        raise ValidationError(f"{run_json} lacks lattice.l0_m or material.density") from None
+    entries = read_pvd(pvd)
+    if not entries:
+        raise ValidationError(f"{pvd} lists no snapshots")
+    return ParticleRun(folder=folder, entries=entries, l0=l0, density=density, metadata=metadata)
+
+
+def read_particle_snapshot(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (M, 2) m and velocities (M, 3) m/s of the granular particles of a snapshot."""
+    import meshio
+
+    if not path.is_file():
+        raise ValidationError(f"snapshot {path} is listed in the .pvd but missing")
+    mesh = meshio.read(path)
+    missing = [name for name in WCMPS_FIELDS if name not in mesh.point_data]
+    if missing:
+        raise ValidationError(f"{path} has no point field {missing[0]!r} (the observables need "
+                              f"{', '.join(WCMPS_FIELDS)})")
+    from wcmps.particles import FLUID
+
+    granular = np.asarray(mesh.point_data["kind"]).reshape(-1) == FLUID
+    return mesh.points[granular, :2], np.asarray(mesh.point_data["velocity"])[granular]
+
+
+def particle_fields(run: ParticleRun, times: Iterable[float], grid: Grid, width: float,
+                    tolerance: float = TIME_TOLERANCE) -> list[Fields]:
+    """Coarse-grained fields of a run's earliest snapshot (the settled fill) and of those at
+    ``times`` (s), on ``grid`` with kernel sigma ``width`` (m)."""
+    available = np.array([t for t, _ in run.entries])
+    wanted = [0] + [int(np.argmin(np.abs(available - t))) for t in times]
+    for t, index in zip(times, wanted[1:]):
+        if abs(available[index] - t) > tolerance:
+            raise ValidationError(f"the WC-MPS run {run.folder} has no snapshot at t = {t:g} s (its snapshots "
+                                  f"span {available.min():g} to {available.max():g} s)")
+    fields = []
+    for index in sorted(set(wanted)):
+        time, path = run.entries[index]
+        position, velocity = read_particle_snapshot(path)
+        fields.append(particles_to_fields(position, velocity, run.particle_mass, run.density, grid, width, time))
+    return fields
+
+
+def _columns(path: Path, needed: Sequence[str]) -> dict[str, np.ndarray]:
+    """Named float columns of a CSV; ValidationError if the file or a column is missing."""
+    if not path.is_file():
+        raise ValidationError(f"{path} is missing")
+    with open(path, newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    header = set(rows[0]) if rows else set()
+    missing = [name for name in needed if name not in header]
+    if missing or not rows:
+        raise ValidationError(f"{path} has no rows or no column {(missing or needed)[0]!r} (needs "
+                              f"{', '.join(needed)})")
+    return {name: np.array([float(row[name]) for row in rows]) for name in needed}
+
+
+def _increasing(discharge: Discharge) -> Discharge:
+    """Drop repeated log times (the solver's final log may repeat the last one), keeping the last."""
+    time = discharge.time
+    keep = np.append(time[1:] > time[:-1], True)
+    return Discharge(time[keep], discharge.mass_inside[keep], discharge.discharged[keep])
+
+
+def read_particle_discharge(path: str | Path) -> Discharge:
+    """A WC-MPS ``discharge.csv`` (already per metre of depth)."""
+    data = _columns(Path(path), ("time_s", "mass_inside_kg_per_m", "discharged_mass_kg_per_m"))
+    return _increasing(Discharge(data["time_s"], data["mass_inside_kg_per_m"], data["discharged_mass_kg_per_m"]))
+
+
+def read_dem_discharge(path: str | Path, depth: float) -> Discharge:
+    """A DEM ``discharge.csv`` (full-depth kg) divided by the depth (m): kg per metre."""
+    data = _columns(Path(path), ("time_s", "discharged_mass_kg", "mass_in_silo_kg"))
+    return _increasing(Discharge(data["time_s"], data["mass_in_silo_kg"] / depth, data["discharged_mass_kg"] / depth))
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A stored DEM reference: fields at every stored time, discharge per metre, depth (m),
+    coarse-graining kernel width (m), and its setup and run metadata."""
+
+    folder: Path
+    fields: list[Fields]
+    discharge: Discharge
+    depth: float
+    kernel_width: float
+    setup: dict
+    metadata: dict
+
+    @property
+    def grid(self) -> Grid:
+        return self.fields[0].grid
+
+    @property
+    def times(self) -> list[float]:
+        return [fields.time for fields in self.fields]
+
+
+def read_field_file(path: Path) -> Fields:
+    """One reference ``.vti``, with a one-line error for a missing file or field."""
+    if not path.is_file():
+        raise ValidationError(f"reference field file {path} is listed in fields.pvd but missing")
+    try:
+        return read_fields(path)
+    except KeyError as missing:
+        raise ValidationError(f"{path} has no point field {missing} (the observables need "
+                              f"{', '.join(DEM_FIELDS)})") from None
+
+
+def load_reference(folder: str | Path) -> Reference:
+    """Read a reference folder made by ``dem_reference.pipeline.reduce_to_reference``."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ValidationError(f"DEM reference {folder} does not exist (make it with `wcmps dem SCENE.toml "
+                              "--out RUN` and `python3 -m dem_reference --reduce RUN --reference DIR`, or "
+                              "point --reference at one)")
+    setup_path, pvd = folder / "dem_setup.json", folder / "fields" / "fields.pvd"
+    for path in (setup_path, pvd):
+        if not path.is_file():
+            raise ValidationError(f"DEM reference {folder} is incomplete: {path.relative_to(folder)} is missing")
+    setup = json.loads(setup_path.read_text())
+    try:
+        depth, width = float(setup["depth"]), float(setup["coarse_grain_width"])
+    except KeyError as missing:
+        raise ValidationError(f"{setup_path} lacks {missing}") from None
+    entries = read_pvd(pvd)
+    if not entries:
+        raise ValidationError(f"{pvd} lists no field files")
+    fields = [read_field_file(path) for _, path in entries]
+    # the .pvd's times are the series' times (a .vti's own TimeValue is a copy of them)
+    fields = [Fields(time=t, grid=f.grid, depth=f.depth, solid_fraction=f.solid_fraction,
+                     bulk_density=f.bulk_density, velocity=f.velocity) for (t, _), f in zip(entries, fields)]
+    metadata_path = folder / "run_metadata.json"
+    metadata = json.loads(metadata_path.read_text()) if metadata_path.is_file() else {}
+    return Reference(folder=folder, fields=fields, discharge=read_dem_discharge(folder / "discharge.csv", depth),
+                     depth=depth, kernel_width=width, setup=setup, metadata=metadata)
+
+
+def observe_reference(reference: Reference, plan: Plan, window: tuple[float, float] | None = None) -> Observables:
+    return observe(reference.fields, reference.discharge, plan, f"the DEM reference {reference.folder}", window)
+
+
+def observe_particle_run(folder: str | Path, grid: Grid, width: float, plan: Plan,
+                         window: tuple[float, float] | None = None) -> Observables:
+    """The observables of a ``wcmps run`` folder on the reference's ``grid`` and kernel ``width``."""
+    run = open_particle_run(folder)
+    fields = particle_fields(run, plan.times, grid, width, plan.time_tolerance)
+    discharge = read_particle_discharge(Path(folder) / "discharge.csv")
+    return observe(fields, discharge, plan, f"the WC-MPS run {folder}", window)
+
+
+# ------------------------------------------------------------------ writing and reading back
+
+SURFACE_CSV, VELOCITY_CSV, DISCHARGE_CSV, STEADY_CSV = "surface.csv", "vertical_velocity.csv", "discharge.csv", "steady_rate.csv"
+SURFACE_COLUMNS = ("time_s", "x_m", "height_m", "threshold_kg_per_m3")
+VELOCITY_COLUMNS = ("time_s", "level_m", "band_m", "x_m", "vertical_velocity_m_per_s")
+DISCHARGE_COLUMNS = ("time_s", "mass_inside_kg_per_m", "discharged_mass_kg_per_m", "discharge_rate_kg_per_s_per_m")
+STEADY_COLUMNS = ("rate_kg_per_s_per_m", "window_start_s", "window_end_s", "samples", "residual_kg_per_m",
+                  "settled_bulk_density_kg_per_m3")
+
+
+def _number(value: float) -> str:
+    """Nine significant digits: read back, a value differs from the one written by < 1e-8."""
+    return "nan" if not math.isfinite(value) else f"{value:.9g}"
+
+
+def _write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[float]]) -> None:
+    with open(path, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        for row in rows:
+            writer.writerow([_number(float(value)) for value in row])
+
+
+def _write_polyline(path: Path, points: np.ndarray, point_data: dict[str, np.ndarray]) -> None:
+    """A polyline through points (n, 3) as a ``.vtu`` of n - 1 line segments (ParaView shows it
+    as one line), with point data."""
+    import meshio
+
+    segments = np.column_stack([np.arange(len(points) - 1), np.arange(1, len(points))]).astype(np.int64)
+    meshio.write(path, meshio.Mesh(points, [("line", segments)], point_data=point_data),
+                 file_format="vtu", compression=None)
+
+
+def write_observables(folder: str | Path, observables: Observables, snapshots: bool = False) -> Path:
+    """CSV and VTK of every observable into ``folder`` (created): surface.csv +
+    surface_<k>.vtu + surface.pvd, vertical_velocity.csv + vertical_velocity_z<mm>mm.vtu,
+    discharge.csv + discharge.vtu (the curve (t, M(t), 0)), steady_rate.csv; with
+    ``snapshots`` also the fields at the plan's times (fields_<k>.vti + fields.pvd)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    _write_csv(folder / SURFACE_CSV, SURFACE_COLUMNS,
+               ((s.time, x, h, s.threshold) for s in observables.surfaces for x, h in zip(s.x, s.height)))
+    entries = []
+    for index, surface in enumerate(observables.surfaces):
+        name = f"surface_{index:05d}.vtu"
+        points = np.column_stack([surface.x, surface.height, np.zeros_like(surface.x)])
+        _write_polyline(folder / name, points, {"height": surface.height})
+        entries.append((surface.time, name))
+    write_pvd(folder / "surface.pvd", entries)
+    _write_csv(folder / VELOCITY_CSV, VELOCITY_COLUMNS,
+               ((v.time, v.level, v.band, x, w) for v in observables.velocities
+                for x, w in zip(v.x, v.vertical_velocity)))
+    for profile in observables.velocities:
+        points = np.column_stack([profile.x, np.full_like(profile.x, profile.level), np.zeros_like(profile.x)])
+        vectors = np.zeros_like(points)
+        vectors[:, 1] = profile.vertical_velocity
+        _write_polyline(folder / f"vertical_velocity_z{profile.level * 1000:.0f}mm.vtu", points,
+                        {"vertical_velocity": profile.vertical_velocity, "velocity": vectors})
+    d = observables.discharge
+    _write_csv(folder / DISCHARGE_CSV, DISCHARGE_COLUMNS, zip(d.time, d.mass_inside, d.discharged, d.rate))
+    _write_polyline(folder / "discharge.vtu", np.column_stack([d.time, d.mass_inside, np.zeros_like(d.time)]),
+                    {"mass_inside_kg_per_m": d.mass_inside, "discharged_mass_kg_per_m": d.discharged,
+                     "discharge_rate_kg_per_s_per_m": d.rate})
+    s = observables.steady
+    _write_csv(folder / STEADY_CSV, STEADY_COLUMNS,
+               [(s.rate, s.window[0], s.window[1], s.samples, s.residual, observables.settled_density)])
+    if snapshots:
+        from dem_reference.coarse_grain import write_field_series
+
+        write_field_series(observables.snapshots, folder, name="fields")
+    return folder
+
+
+def _grouped(data: dict[str, np.ndarray], keys: Sequence[str]) -> list[tuple[tuple[float, ...], np.ndarray]]:
+    """Row indices grouped by the values of ``keys``, in order of first appearance."""
+    groups: dict[tuple[float, ...], list[int]] = {}
+    for index, key in enumerate(zip(*(data[k] for k in keys))):
+        groups.setdefault(tuple(float(v) for v in key), []).append(index)
+    return [(key, np.array(rows)) for key, rows in groups.items()]
+
+
+def read_surfaces(folder: str | Path) -> list[SurfaceProfile]:
+    """The surface profiles of ``folder/surface.csv``."""
+    data = _columns(Path(folder) / SURFACE_CSV, SURFACE_COLUMNS)
+    return [SurfaceProfile(time=key[0], x=data["x_m"][rows], height=data["height_m"][rows],
+                           threshold=float(data["threshold_kg_per_m3"][rows[0]]))
+            for key, rows in _grouped(data, ("time_s",))]
+
+
+def read_velocities(folder: str | Path) -> list[VelocityProfile]:
+    """The velocity profiles of ``folder/vertical_velocity.csv``."""
+    data = _columns(Path(folder) / VELOCITY_CSV, VELOCITY_COLUMNS)
+    return [VelocityProfile(time=key[0], level=key[1], band=float(data["band_m"][rows[0]]), x=data["x_m"][rows],
+                            vertical_velocity=data["vertical_velocity_m_per_s"][rows])
+            for key, rows in _grouped(data, ("time_s", "level_m"))]
+
+
+def read_discharge(folder: str | Path) -> Discharge:
+    """The discharge of ``folder/discharge.csv`` as written by :func:`write_observables`."""
+    data = _columns(Path(folder) / DISCHARGE_CSV, DISCHARGE_COLUMNS)
+    return Discharge(data["time_s"], data["mass_inside_kg_per_m"], data["discharged_mass_kg_per_m"])
+
+
+def read_steady(folder: str | Path) -> tuple[SteadyRate, float]:
+    """The steady rate and the settled bulk density (kg/m^3) of ``folder/steady_rate.csv``."""
+    data = _columns(Path(folder) / STEADY_CSV, STEADY_COLUMNS)
+    rate = SteadyRate(rate=float(data["rate_kg_per_s_per_m"][0]),
+                      window=(float(data["window_start_s"][0]), float(data["window_end_s"][0])),
+                      samples=int(data["samples"][0]), residual=float(data["residual_kg_per_m"][0]))
+    return rate, float(data["settled_bulk_density_kg_per_m3"][0])
