@@ -1,0 +1,529 @@
+"""Campaigns: WC-MPS runs of the silo against the stored DEM reference, and speed-accuracy studies.
+
+A case is a scene file, overrides of its ``[numerics]`` (``Scene.with_numerics``) and an end
+time; a study is a list of cases varying one setting (``STUDIES``). Each case runs ``run_scene``
+in its own process: a local ``ProcessPoolExecutor`` (spawned workers, each limited to
+cores / workers Numba threads) by default, or a task on a Dask distributed cluster
+(``scheduler=ADDRESS``). A case's worker also extracts its observables (on the reference's grid,
+``validation.observables``) and writes them next to its snapshots, and returns them, so that a
+remote worker's results are gathered into the same report.
+
+Output (OUT, default ``results/campaign``)::
+
+    OUT/cases/<case>/            the wcmps run (vtk/, discharge.csv, run.json) + observables/
+    OUT/report/                  report.md, report.html (self-contained), *.png,
+                                 metrics.csv (NRMSE per case, observable, time),
+                                 cases.csv (run times and mean NRMSE per case),
+                                 convergence.csv (resolution study), campaign.json,
+                                 data/<case or reference>/ (the observables' CSV and VTK the
+                                 report was built from)
+
+The report folder is written as ``OUT/report.partial`` and renamed when complete, and an older
+``OUT/report`` is removed when a campaign starts: a folder named ``report`` is always a complete
+report of the latest campaign. Bad input (a missing reference, a series without the needed
+fields, times outside the run) is refused with a ValidationError, one line, before any case runs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import ValidationError
+from . import metrics
+from . import observables as obs
+
+CASE_DIR = Path(__file__).resolve().parent / "cases" / "silo"
+DEFAULT_SCENE = CASE_DIR / "scene.toml"
+DEFAULT_REFERENCE = CASE_DIR / "reference"
+DEFAULT_OUT = Path("results/campaign")
+
+
+@dataclass(frozen=True)
+class Study:
+    """One numerics key varied over values; label says what the values are."""
+
+    key: str
+    values: tuple[Any, ...]
+    label: str
+
+
+STUDIES = {
+    "resolution": Study("l0", (0.004, 0.003, 0.002), "particle spacing l0 (m)"),
+    "kernel_radius": Study("re_over_l0", (2.1, 3.1, 4.0), "kernel radius re / l0"),
+    "viscosity": Study("viscosity_treatment", ("explicit", "implicit"), "viscous term"),
+    "cfl": Study("cfl", (0.2, 0.5, 1.0), "Courant number C (Eq. 21)"),
+}
+
+# the observables scored, in report order: name -> human label
+OBSERVABLES = {"surface": "free surface h(x)", "vertical_velocity": "vertical velocity v(x)",
+               "discharged_mass": "discharged mass M(0) - M(t)", "steady_rate": "steady discharge rate"}
+
+
+@dataclass(frozen=True)
+class Case:
+    """A scene file, ``[numerics]`` overrides as (key, value) pairs, an end time (s; None =
+    the scene's) and the setting it stands for in a study."""
+
+    name: str
+    scene: str
+    numerics: tuple[tuple[str, Any], ...] = ()
+    end_time: float | None = None
+    setting: str = "default"
+
+    @property
+    def overrides(self) -> dict[str, Any]:
+        return dict(self.numerics)
+
+
+@dataclass
+class CaseOutcome:
+    """What a case gave: status complete / failed (the run stopped or its output was unusable) /
+    refused (the scene or its dt bounds were refused up front), the message, the run folder,
+    run statistics and, when complete, its observables."""
+
+    case: Case
+    status: str
+    message: str
+    run_dir: str
+    stats: dict = field(default_factory=dict)
+    observables: obs.Observables | None = None
+
+
+# ------------------------------------------------------------------ cases
+
+
+def _value_name(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value * 1000:g}mm" if value < 0.05 else f"{value:g}"
+    return str(value)
+
+
+def study_cases(study: str | None, scene: str | Path = DEFAULT_SCENE, end_time: float | None = None,
+                l0: Sequence[float] | None = None) -> list[Case]:
+    """The cases of a study (None: the single default case). ``l0`` (m) replaces the
+    resolution study's spacings, or sets the spacing of every case of the other studies."""
+    scene = str(scene)
+    l0 = list(l0) if l0 else []
+    if study is None:
+        if len(l0) > 1:
+            raise ValidationError("--l0 takes one spacing outside --study resolution")
+        numerics = (("l0", l0[0]),) if l0 else ()
+        return [Case("silo", scene, numerics, end_time, f"l0 = {l0[0]:g} m" if l0 else "scene defaults")]
+    if study not in STUDIES:
+        raise ValidationError(f"unknown study {study!r}; studies: {', '.join(STUDIES)}")
+    definition = STUDIES[study]
+    values = tuple(l0) if (study == "resolution" and l0) else definition.values
+    if study != "resolution" and len(l0) > 1:
+        raise ValidationError("--l0 takes one spacing outside --study resolution")
+    base = (("l0", l0[0]),) if (l0 and study != "resolution") else ()
+    return [Case(f"{definition.key}_{_value_name(value)}", scene, base + ((definition.key, value),), end_time,
+                 f"{definition.key} = {value:g}" if isinstance(value, float) else f"{definition.key} = {value}")
+            for value in values]
+
+
+def _load_scene(case: Case):
+    from wcmps import scene as scene_module
+
+    return scene_module.load(case.scene).with_numerics(**case.overrides)
+
+
+def default_plan(end_time: float, reference_times: Sequence[float], band: float = obs.DEFAULT_BAND,
+                 surface_times: Sequence[float] | None = None, velocity_time: float | None = None
+                 ) -> tuple[obs.Plan, str]:
+    """The plan of a campaign ending at ``end_time`` (s), and a note for the report. The
+    paper's times (surfaces at 0.4-0.7 s, velocities at 0.5 s) unless given; a run ending
+    before them uses the last (up to four) reference times after 0 within it, and says so."""
+    note = ""
+    tolerance = obs.TIME_TOLERANCE
+    if surface_times is None:
+        surface_times = [t for t in obs.SURFACE_TIMES if t <= end_time + tolerance]
+        if len(surface_times) < len(obs.SURFACE_TIMES):
+            if not surface_times:
+                surface_times = [t for t in reference_times if tolerance < t <= end_time + tolerance][-4:]
+            note = (f"This run ends at {end_time:g} s, before some of the paper's surface times "
+                    f"({', '.join(f'{t:g}' for t in obs.SURFACE_TIMES)} s); surfaces are compared at "
+                    f"{', '.join(f'{t:g}' for t in surface_times)} s.")
+    if not surface_times:
+        raise ValidationError(f"no reference snapshot lies in (0, {end_time:g}] s to compare surfaces at")
+    if velocity_time is None:
+        velocity_time = obs.VELOCITY_TIME if obs.VELOCITY_TIME <= end_time + tolerance else max(surface_times)
+        if velocity_time != obs.VELOCITY_TIME:
+            note += f" Velocity profiles are compared at {velocity_time:g} s instead of the paper's 0.5 s."
+    plan = obs.Plan(surface_times=tuple(float(t) for t in surface_times), velocity_time=float(velocity_time),
+                    band=band)
+    return plan, note.strip()
+
+
+def check_times(plan: obs.Plan, end_time: float, output_interval: float, reference: obs.Reference) -> None:
+    """Refuse a plan whose times lie outside the run, miss its snapshots, or miss the
+    reference's (ValidationError naming the first such time)."""
+    tolerance = plan.time_tolerance
+    for t in plan.times:
+        if t < -tolerance or t > end_time + tolerance:
+            raise ValidationError(f"t = {t:g} s lies outside the run (0 to {end_time:g} s)")
+        steps = t / output_interval
+        if abs(steps - round(steps)) * output_interval > tolerance:
+            raise ValidationError(f"t = {t:g} s is not an output time of the run (output_interval = "
+                                  f"{output_interval:g} s)")
+        obs.pick(reference.fields, t, tolerance, f"the DEM reference {reference.folder}")
+    y = reference.grid.y
+    for level in plan.velocity_levels:
+        if level - plan.band < y[0] or level + plan.band > y[-1]:
+            raise ValidationError(f"the velocity band at {level * 1000:g} +- {plan.band * 1000:g} mm lies "
+                                  "outside the reference grid")
+
+
+# ------------------------------------------------------------------ one case (runs in a worker)
+
+
+def _limit_threads(threads: int | None) -> int:
+    """Numba threads for this process: ``threads``, or in a Dask worker its cores shared by its
+    task slots; returns the number set."""
+    import numba
+
+    if threads is None:
+        try:
+            from distributed import get_worker
+
+            worker = get_worker()
+            slots = getattr(getattr(worker, "state", worker), "nthreads", 1)
+        except (ImportError, ValueError):
+            slots = 1
+        threads = max(1, (os.cpu_count() or 1) // max(1, slots))
+    threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(threads)
+    return threads
+
+
+def _stats(metadata: dict) -> dict:
+    """The run figures the report tabulates, from run.json."""
+    particles = metadata.get("particles", {})
+    numerics = metadata.get("numerics", {})
+    return {"wall_seconds": metadata.get("wall_seconds"), "steps": metadata.get("steps"),
+            "particles": particles.get("total"), "fluid_particles": particles.get("fluid"),
+            "particle_steps_per_second": metadata.get("particle_steps_per_second_after_first"),
+            "mean_neighbours": metadata.get("mean_neighbours_in_list"), "threads": metadata.get("threads"),
+            "l0_m": numerics.get("l0"), "re_over_l0": numerics.get("re_over_l0"), "cfl": numerics.get("cfl"),
+            "viscosity_treatment": numerics.get("viscosity_treatment"),
+            "time_reached_s": metadata.get("time_reached_s")}
+
+
+def run_case(case: Case, run_dir: str, grid, kernel_width: float, plan: obs.Plan,
+             window: tuple[float, float], threads: int | None = None) -> CaseOutcome:
+    """Run one case into ``run_dir``, extract its observables (written to run_dir/observables)
+    and return the outcome. A refused scene or a stopped run is an outcome, not an exception."""
+    from wcmps.errors import SceneError
+    from wcmps.simulate import run_scene
+
+    threads = _limit_threads(threads)
+    try:
+        scene = _load_scene(case)
+        result = run_scene(scene, run_dir, show_progress=False, end_time=case.end_time)
+    except SceneError as refusal:
+        return CaseOutcome(case, "refused", str(refusal), run_dir, {"threads": threads})
+    stats = _stats(result.metadata)
+    if result.status != "complete":
+        return CaseOutcome(case, "failed", result.message, run_dir, stats)
+    try:
+        observed = obs.observe_particle_run(run_dir, grid, kernel_width, plan, window)
+    except ValidationError as problem:
+        return CaseOutcome(case, "failed", str(problem), run_dir, stats)
+    obs.write_observables(Path(run_dir) / "observables", observed)
+    return CaseOutcome(case, "complete", "", run_dir, stats, observed)
+
+
+# ------------------------------------------------------------------ executors
+
+
+def _say(progress: bool, text: str) -> None:
+    if progress:
+        print(f"campaign: {text}", file=sys.stderr, flush=True)
+
+
+def _outcome_line(outcome: CaseOutcome) -> str:
+    wall = outcome.stats.get("wall_seconds")
+    timing = f" in {wall:.1f} s" if wall is not None else ""
+    return f"{outcome.case.name}: {outcome.status}{timing}" + (f" ({outcome.message})" if outcome.message else "")
+
+
+def run_local(jobs: list[tuple], workers: int, threads: int, progress: bool) -> list[CaseOutcome]:
+    """Each job (run_case's arguments) in a spawned process of a pool of ``workers``."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    outcomes: dict[int, CaseOutcome] = {}
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(run_case, *job, threads): index for index, job in enumerate(jobs)}
+        for future in as_completed(futures):
+            outcomes[futures[future]] = future.result()
+            _say(progress, _outcome_line(outcomes[futures[future]]))
+    return [outcomes[index] for index in range(len(jobs))]
+
+
+def run_dask(jobs: list[tuple], address: str, threads: int | None, progress: bool,
+             connect_timeout: str = "10s") -> list[CaseOutcome]:
+    """Each job a task on the Dask distributed scheduler at ``address``; results gathered here.
+    The workers need this package installed; each writes its run under the path it is given
+    (on its own file system), and the observables come back with the result."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ValidationError("--scheduler needs Dask distributed: pip install 'wcmps[distributed]'") from None
+    try:
+        client = Client(address, timeout=connect_timeout)
+    except (OSError, TimeoutError) as problem:
+        raise ValidationError(f"cannot reach the Dask scheduler at {address}: {problem}") from None
+    with client:
+        futures = [client.submit(run_case, *job, threads, pure=False, key=f"wcmps-case-{job[0].name}-{time.time_ns()}")
+                   for job in jobs]
+        order = {future.key: index for index, future in enumerate(futures)}
+        outcomes: dict[int, CaseOutcome] = {}
+        for future in as_completed(futures):
+            outcome = future.result()
+            outcomes[order[future.key]] = outcome
+            _say(progress, _outcome_line(outcome))
+    return [outcomes[index] for index in range(len(jobs))]
+
+
+# ------------------------------------------------------------------ the campaign
+
+
+@dataclass
+class CampaignResult:
+    report_dir: Path
+    outcomes: list[CaseOutcome]
+    scores: list[dict]
+
+
+def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENCE, out: str | Path = DEFAULT_OUT,
+                 study: str | None = None, workers: int | None = None, threads: int | None = None,
+                 scheduler: str | None = None, band: float = obs.DEFAULT_BAND,
+                 surface_times: Sequence[float] | None = None, velocity_time: float | None = None,
+                 progress: bool = True) -> CampaignResult:
+    """Check everything, run the cases, score them against the reference and write the report.
+
+    workers: local processes (default: one per case up to the cores); threads: Numba threads
+    per case (default: cores / workers; on Dask: the worker's cores / its task slots)."""
+    from wcmps.errors import SceneError
+
+    out = Path(out)
+    reference = obs.load_reference(reference_dir)
+    final, staging = out / "report", out / "report.partial"
+
+    scenes, refused = {}, {}
+    for case in cases:
+        try:
+            scenes[case.name] = _load_scene(case)
+        except SceneError as refusal:
+            if not Path(case.scene).is_file():
+                raise ValidationError(str(refusal)) from None
+            refused[case.name] = str(refusal)
+    if not scenes:
+        raise ValidationError("every case was refused: " + "; ".join(f"{k}: {v}" for k, v in refused.items()))
+    end_times = {name: (case.end_time or scenes[name].numerics.end_time) for case in cases
+                 for name in [case.name] if name in scenes}
+    end_time = min(end_times.values())
+    plan, note = default_plan(end_time, reference.times, band, surface_times, velocity_time)
+    for case in cases:
+        if case.name in scenes:
+            check_times(plan, end_times[case.name], scenes[case.name].numerics.output_interval, reference)
+    window = obs.steady_window(min(end_time, float(reference.discharge.time[-1])), plan.steady_start, plan.steady_end)
+    reference_observed = obs.observe_reference(reference, plan, window)
+
+    # the input is good: from here on the cases overwrite their folders, so an older report
+    # would no longer describe them
+    shutil.rmtree(final, ignore_errors=True)
+    shutil.rmtree(staging, ignore_errors=True)
+    jobs = [(case, str(out / "cases" / case.name), reference.grid, reference.kernel_width, plan, window)
+            for case in cases if case.name in scenes]
+    cores = os.cpu_count() or 1
+    started = time.perf_counter()
+    if scheduler:
+        _say(progress, f"{len(jobs)} case(s) on the Dask scheduler at {scheduler}")
+        ran = run_dask(jobs, scheduler, threads, progress)
+    else:
+        workers = max(1, min(workers or cores, len(jobs)))
+        threads = threads or max(1, cores // workers)
+        _say(progress, f"{len(jobs)} case(s) on {workers} local process(es), {threads} thread(s) each")
+        ran = run_local(jobs, workers, threads, progress)
+    by_name = {outcome.case.name: outcome for outcome in ran}
+    outcomes = [by_name.get(case.name) or CaseOutcome(case, "refused", refused[case.name], "")
+                for case in cases]
+
+    context = {"study": study, "study_label": STUDIES[study].label if study else None,
+               "reference": str(reference.folder), "reference_wall_seconds": reference.metadata.get("wall_time_s"),
+               "reference_ranks": reference.metadata.get("ranks"), "reference_depth_m": reference.depth,
+               "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
+               "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,
+               "campaign_wall_seconds": time.perf_counter() - started,
+               "executor": f"dask {scheduler}" if scheduler else f"local processes ({workers} x {threads} threads)",
+               "command": " ".join(sys.argv) if sys.argv else ""}
+    scores = write_report_folder(staging, reference_observed, outcomes, context)
+    os.replace(staging, final)
+    return CampaignResult(report_dir=final, outcomes=outcomes, scores=scores)
+
+
+# ------------------------------------------------------------------ scoring (from the CSVs)
+
+
+def score_folder(reference_folder: Path, case_folder: Path) -> list[metrics.Score]:
+    """NRMSE (Eq. 22) of every observable of ``case_folder`` against ``reference_folder``, both
+    as written by ``observables.write_observables`` (so the scores are those of the CSVs)."""
+    scores = []
+    candidate_surfaces = {round(s.time, 9): s for s in obs.read_surfaces(case_folder)}
+    for ref in obs.read_surfaces(reference_folder):
+        cand = candidate_surfaces[round(ref.time, 9)]
+        scores.append(metrics.score("surface", ref.time, math.nan, ref.x, ref.height, cand.x, cand.height))
+    candidate_velocities = {(round(v.time, 9), round(v.level, 9)): v for v in obs.read_velocities(case_folder)}
+    for ref in obs.read_velocities(reference_folder):
+        cand = candidate_velocities[(round(ref.time, 9), round(ref.level, 9))]
+        scores.append(metrics.score("vertical_velocity", ref.time, ref.level, ref.x, ref.vertical_velocity,
+                                    cand.x, cand.vertical_velocity))
+    ref_rate, _ = obs.read_steady(reference_folder)
+    cand_rate, _ = obs.read_steady(case_folder)
+    ref_discharge, cand_discharge = obs.read_discharge(reference_folder), obs.read_discharge(case_folder)
+    # the mass that has left the silo, M(0) - M(t), at the reference's times in the common span
+    end = min(ref_rate.window[1], float(cand_discharge.time[-1]))
+    inside = ref_discharge.time <= end + 1e-9
+    ref_out = ref_discharge.mass_inside[0] - ref_discharge.mass_inside[inside]
+    cand_out = cand_discharge.mass_inside[0] - cand_discharge.mass_inside
+    scores.append(metrics.score("discharged_mass", math.nan, math.nan, ref_discharge.time[inside], ref_out,
+                                cand_discharge.time, cand_out))
+    # Eq. 22 with a single value is the relative error
+    scores.append(metrics.score("steady_rate", math.nan, math.nan, np.zeros(1), np.array([ref_rate.rate]),
+                                np.zeros(1), np.array([cand_rate.rate])))
+    return scores
+
+
+def summarise(scores: list[metrics.Score]) -> dict[str, float]:
+    """Mean NRMSE per observable column of cases.csv: the surface over its times, the velocity
+    per level, the discharged mass and the steady rate."""
+    summary = {"nrmse_surface_mean": metrics.mean_nrmse([s.nrmse for s in scores if s.observable == "surface"])}
+    for level in sorted({s.level for s in scores if s.observable == "vertical_velocity"}):
+        summary[f"nrmse_vertical_velocity_z{level * 1000:.0f}mm"] = metrics.mean_nrmse(
+            [s.nrmse for s in scores if s.observable == "vertical_velocity" and s.level == level])
+    for name in ("discharged_mass", "steady_rate"):
+        summary[f"nrmse_{name}"] = metrics.mean_nrmse([s.nrmse for s in scores if s.observable == name])
+    return summary
+
+
+def convergence(rows: list[dict], finest: int = 3) -> list[dict]:
+    """Apparent order p (error ~ l0^p) of each mean-NRMSE column from a log-log fit over the
+    ``finest`` smallest spacings among the complete cases."""
+    complete = sorted((row for row in rows if row["status"] == "complete"), key=lambda row: row["l0_m"])[:finest]
+    columns = [key for key in (rows[0] if rows else {}) if key.startswith("nrmse_")]
+    return [{"observable": column, "order": metrics.convergence_order([r["l0_m"] for r in complete],
+                                                                      [r[column] for r in complete]),
+             "l0_values_m": " ".join(f"{r['l0_m']:g}" for r in complete)} for column in columns]
+
+
+CASE_COLUMNS = ("case", "setting", "status", "message", "l0_m", "re_over_l0", "cfl", "viscosity_treatment",
+                "end_time_s", "time_reached_s", "wall_seconds", "steps", "particles", "fluid_particles",
+                "particle_steps_per_second", "mean_neighbours", "threads", "steady_rate_kg_per_s_per_m")
+METRIC_COLUMNS = ("case", "observable", "time_s", "level_m", "nrmse", "reading", "points")
+
+
+def _write_table(path: Path, columns: Sequence[str], rows: list[dict]) -> None:
+    import csv
+
+    with open(path, "w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(columns), extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({key: _cell(row.get(key)) for key in columns})
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else f"{value:.9g}"
+    return str(value)
+
+
+def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list[CaseOutcome],
+                        context: dict) -> list[dict]:
+    """Everything the report shows, as files in ``folder``: the observables (data/), the scores
+    computed from them (metrics.csv), the run table (cases.csv), convergence.csv for the
+    resolution study, campaign.json; then the report itself. Returns the metric rows."""
+    from . import report
+
+    folder.mkdir(parents=True)
+    reference_folder = obs.write_observables(folder / "data" / "reference", reference, snapshots=True)
+    metric_rows, case_rows = [], []
+    for outcome in outcomes:
+        row = {"case": outcome.case.name, "setting": outcome.case.setting, "status": outcome.status,
+               "message": outcome.message, "end_time_s": outcome.case.end_time, **outcome.stats}
+        if outcome.observables is not None:
+            case_folder = obs.write_observables(folder / "data" / outcome.case.name, outcome.observables, snapshots=True)
+            scores = score_folder(reference_folder, case_folder)
+            metric_rows += [{"case": outcome.case.name, "observable": s.observable, "time_s": s.time,
+                             "level_m": s.level, "nrmse": s.nrmse, "reading": s.reading, "points": s.points}
+                            for s in scores]
+            row.update(summarise(scores))
+            row["steady_rate_kg_per_s_per_m"] = obs.read_steady(case_folder)[0].rate
+        case_rows.append(row)
+    summary_columns = sorted({key for row in case_rows for key in row if key.startswith("nrmse_")},
+                             key=lambda key: (not key.startswith("nrmse_surface"), not key.startswith("nrmse_vertical"),
+                                              key))
+    _write_table(folder / "metrics.csv", METRIC_COLUMNS, metric_rows)
+    _write_table(folder / "cases.csv", CASE_COLUMNS + tuple(summary_columns), case_rows)
+    if context.get("study") == "resolution":
+        filled = [{**{c: math.nan for c in summary_columns}, **row} for row in case_rows]
+        _write_table(folder / "convergence.csv", ("observable", "order", "l0_values_m"), convergence(filled))
+    reference_rate = obs.read_steady(reference_folder)[0].rate
+    context = {**context, "reference_steady_rate_kg_per_s_per_m": reference_rate,
+               "summary_columns": summary_columns}
+    (folder / "campaign.json").write_text(json.dumps(_finite(context), indent=2) + "\n")
+    report.render(folder)
+    return metric_rows
+
+
+def _finite(value):
+    """JSON-safe: NaN and infinities as null."""
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(item) for item in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+# ------------------------------------------------------------------ command line
+
+
+def campaign_cli(args) -> int:
+    """``wcmps campaign`` / ``wcmps validate silo``: 0 when a report was written with at least
+    one complete case, 3 when no case completed (the report then says why)."""
+    for name in ("end_time", "band", "velocity_time"):
+        value = getattr(args, name, None)
+        if value is not None and value <= 0:
+            raise ValidationError(f"--{name.replace('_', '-')} = {value:g} must be > 0")
+    if args.l0 and min(args.l0) <= 0:
+        raise ValidationError("--l0 values must be > 0 (m)")
+    if args.workers is not None and args.workers < 1:
+        raise ValidationError("--workers must be at least 1")
+    cases = study_cases(args.study, args.scene, args.end_time, args.l0)
+    result = run_campaign(cases, args.reference or DEFAULT_REFERENCE, args.out, study=args.study,
+                          workers=args.workers, threads=args.threads, scheduler=args.scheduler,
+                          band=args.band or obs.DEFAULT_BAND,
+                          surface_times=args.times, velocity_time=args.velocity_time, progress=not args.quiet)
+    complete = [o for o in result.outcomes if o.status == "complete"]
+    for outcome in result.outcomes:
+        print(f"  {_outcome_line(outcome)}")
+    for row in result.scores:
+        if row["observable"] == "surface" and len(complete) == 1:
+            print(f"  surface at t = {row['time_s']:g} s: NRMSE {100 * row['nrmse']:.1f} % ({row['reading']})")
+    print(f"report: {result.report_dir / 'report.md'} and report.html")
+    return 0 if complete else 3

@@ -1,0 +1,368 @@
+"""The campaign report: ``report.md`` and a self-contained ``report.html`` (PNG plots inline as
+base64), built only from the files of a report folder (``validation.campaign``):
+campaign.json, cases.csv, metrics.csv, convergence.csv and the observables under data/. Every
+number and curve shown is read back from those CSVs, so the report and its data cannot
+disagree. The report is a list of blocks (heading, paragraph, table, figure) rendered twice,
+as Markdown and as HTML.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import observables as obs
+
+PERCENT = "{:.2f} %"
+DEM_STYLE = {"color": "k", "lw": 2.0, "label": "DEM (LIGGGHTS)"}
+
+
+@dataclass(frozen=True)
+class Heading:
+    text: str
+    level: int = 2
+
+
+@dataclass(frozen=True)
+class Paragraph:
+    text: str
+
+
+@dataclass(frozen=True)
+class Table:
+    header: tuple[str, ...]
+    rows: list[tuple[str, ...]]
+
+
+@dataclass(frozen=True)
+class Figure:
+    file: str
+    caption: str
+
+
+# ------------------------------------------------------------------ reading the folder
+
+
+def read_table(path: Path) -> list[dict[str, str]]:
+    """Rows of a CSV as dicts of strings (empty list when the file is absent)."""
+    if not path.is_file():
+        return []
+    with open(path, newline="") as stream:
+        return list(csv.DictReader(stream))
+
+
+def number(text: str) -> float:
+    """A CSV cell as a float; empty cells are NaN."""
+    return float(text) if text not in ("", None) else math.nan
+
+
+def percent(text: str) -> str:
+    value = number(text)
+    return "n/a" if not math.isfinite(value) else PERCENT.format(100.0 * value)
+
+
+def _figure_number(text: str, digits: str = "{:.3g}") -> str:
+    value = number(text)
+    return "" if not math.isfinite(value) else digits.format(value)
+
+
+def _complete_cases(cases: list[dict]) -> list[dict]:
+    return [case for case in cases if case["status"] == "complete"]
+
+
+def _primary_case(cases: list[dict]) -> dict | None:
+    """The case the snapshots show: the finest complete one."""
+    complete = _complete_cases(cases)
+    return min(complete, key=lambda case: number(case["l0_m"])) if complete else None
+
+
+# ------------------------------------------------------------------ plots
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _colours(count: int):
+    plt = _pyplot()
+    return [plt.cm.viridis(value) for value in np.linspace(0.0, 0.85, max(count, 1))]
+
+
+def plot_surfaces(folder: Path, cases: list[dict], path: Path) -> None:
+    """h(x) of the reference and every complete case, one panel per time."""
+    plt = _pyplot()
+    reference = obs.read_surfaces(folder / "data" / "reference")
+    complete = _complete_cases(cases)
+    columns = min(2, len(reference))
+    rows = math.ceil(len(reference) / columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(5.0 * columns, 3.4 * rows), squeeze=False)
+    runs = {case["case"]: {round(s.time, 9): s for s in obs.read_surfaces(folder / "data" / case["case"])}
+            for case in complete}
+    for axis, surface in zip(axes.flat, reference):
+        axis.plot(surface.x * 1000, surface.height * 1000, **DEM_STYLE)
+        for colour, case in zip(_colours(len(complete)), complete):
+            other = runs[case["case"]][round(surface.time, 9)]
+            axis.plot(other.x * 1000, other.height * 1000, color=colour, lw=1.3, label=f"WC-MPS {case['setting']}")
+        axis.set_title(f"t = {surface.time:g} s", fontsize=9)
+        axis.set_xlabel("x (mm)")
+        axis.set_ylabel("free surface h (mm)")
+    for axis in list(axes.flat)[len(reference):]:
+        axis.set_visible(False)
+    axes.flat[0].legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def plot_velocities(folder: Path, cases: list[dict], path: Path) -> None:
+    """v(x) of the reference and every complete case, one panel per level."""
+    plt = _pyplot()
+    reference = obs.read_velocities(folder / "data" / "reference")
+    complete = _complete_cases(cases)
+    figure, axes = plt.subplots(1, len(reference), figsize=(5.0 * len(reference), 3.6), squeeze=False)
+    runs = {case["case"]: {(round(v.time, 9), round(v.level, 9)): v
+                           for v in obs.read_velocities(folder / "data" / case["case"])} for case in complete}
+    for axis, profile in zip(axes.flat, reference):
+        axis.plot(profile.x * 1000, profile.vertical_velocity, **DEM_STYLE)
+        for colour, case in zip(_colours(len(complete)), complete):
+            other = runs[case["case"]][(round(profile.time, 9), round(profile.level, 9))]
+            axis.plot(other.x * 1000, other.vertical_velocity, color=colour, lw=1.3, label=f"WC-MPS {case['setting']}")
+        axis.set_title(f"z = {profile.level * 1000:g} mm (band +-{profile.band * 1000:g} mm), t = {profile.time:g} s",
+                       fontsize=9)
+        axis.set_xlabel("x (mm)")
+        axis.set_ylabel("vertical velocity (m/s)")
+    axes.flat[0].legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def plot_discharge(folder: Path, cases: list[dict], path: Path) -> None:
+    """Mass out of the silo, M(0) - M(t), against time."""
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(6.0, 4.0))
+    reference = obs.read_discharge(folder / "data" / "reference")
+    axis.plot(reference.time, reference.mass_inside[0] - reference.mass_inside, **DEM_STYLE)
+    complete = _complete_cases(cases)
+    for colour, case in zip(_colours(len(complete)), complete):
+        run = obs.read_discharge(folder / "data" / case["case"])
+        axis.plot(run.time, run.mass_inside[0] - run.mass_inside, color=colour, lw=1.3,
+                  label=f"WC-MPS {case['setting']}")
+    axis.set_xlabel("t (s) after opening")
+    axis.set_ylabel("discharged mass M(0) - M(t) (kg/m)")
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def plot_snapshots(folder: Path, case: dict, path: Path) -> None:
+    """Speed |v| where the bulk density is at least the surface threshold, with the free
+    surface, for both codes (the same coarse-grained representation) at the surface times."""
+    from dem_reference.coarse_grain import read_field_series
+
+    plt = _pyplot()
+    sides = [("WC-MPS", folder / "data" / case["case"]), ("DEM", folder / "data" / "reference")]
+    series = [read_field_series(side / "fields.pvd") for _, side in sides]
+    surfaces = [{round(s.time, 9): s for s in obs.read_surfaces(side)} for _, side in sides]
+    times = sorted(surfaces[1])
+    panels = []
+    for t in times:
+        for (label, _), fields_list, surface in zip(sides, series, surfaces):
+            fields = min(fields_list, key=lambda f: abs(f.time - t))
+            speed = np.linalg.norm(fields.velocity[:, :, :2], axis=2)
+            panels.append((label, t, fields.grid, np.where(fields.bulk_density >= surface[t].threshold, speed, np.nan),
+                           surface[t]))
+    # one colour scale for all panels: the 99th percentile of the speed inside the silo
+    inside = [p[3][p[2].y >= 0.0] for p in panels]
+    top = max(float(np.nanpercentile(v, 99)) if np.isfinite(v).any() else 0.0 for v in inside) or 1.0
+    grid = panels[0][2]
+    aspect = (grid.ny / grid.nx)
+    figure, axes = plt.subplots(1, len(panels), figsize=(1.6 * len(panels) + 1.2, 1.6 * aspect + 0.9), squeeze=False)
+    for axis, (label, t, grid, speed, surface) in zip(axes.flat, panels):
+        extent = [grid.x_low * 1000, (grid.x_low + grid.nx * grid.spacing) * 1000,
+                  grid.y_low * 1000, (grid.y_low + grid.ny * grid.spacing) * 1000]
+        image = axis.imshow(speed, origin="lower", extent=extent, vmin=0.0, vmax=top, cmap="magma")
+        axis.plot(surface.x * 1000, surface.height * 1000, "c-", lw=0.8)
+        axis.set_title(f"{label}, t = {t:g} s", fontsize=7)
+        axis.tick_params(labelsize=6)
+        if axis is not axes.flat[0]:
+            axis.set_yticklabels([])
+    axes.flat[0].set_ylabel("y (mm)", fontsize=7)
+    figure.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label="speed (m/s)")
+    figure.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(figure)
+
+
+def plot_error_against_time(cases: list[dict], columns: list[str], path: Path) -> None:
+    """Mean NRMSE of each observable against wall time, one point per complete case."""
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(6.0, 4.2))
+    complete = sorted(_complete_cases(cases), key=lambda case: number(case["wall_seconds"]))
+    for colour, column in zip(_colours(len(columns)), columns):
+        wall = [number(case["wall_seconds"]) for case in complete]
+        error = [100.0 * number(case[column]) for case in complete]
+        axis.plot(wall, error, "o-", color=colour, label=column.removeprefix("nrmse_"))
+    for case in complete:
+        axis.annotate(case["setting"], (number(case["wall_seconds"]), 100.0 * number(case[columns[0]])),
+                      fontsize=6, textcoords="offset points", xytext=(3, 3))
+    axis.set_xscale("log")
+    axis.set_xlabel("wall time (s)")
+    axis.set_ylabel("NRMSE against DEM (%)")
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+# ------------------------------------------------------------------ blocks
+
+
+def _definitions(context: dict) -> str:
+    plan = context["plan"]
+    window = plan["steady_window"]
+    return (f"Both codes are coarse-grained on the reference grid ({context['grid_spacing_m'] * 1000:g} mm spacing, "
+            f"Gaussian kernel sigma = {context['kernel_width_m'] * 1000:g} mm, side walls folded; each WC-MPS "
+            "particle carries rho0 l0^2 per metre of depth) and every observable is read off those fields by "
+            "the same functions (`validation/observables.py`). Free surface h(x): in each column the highest "
+            f"height where the bulk density falls to {plan['surface_fraction']:g} of the series' settled bulk "
+            "density (the t = 0 median of the filled points), linear between grid points. Vertical velocity "
+            f"v(x): mass-weighted mean over +-{plan['band'] * 1000:g} mm around each height. Discharged mass: "
+            "M(0) - M(t), M the mass inside the silo per metre of depth (the DEM's divided by its "
+            f"{context['reference_depth_m'] * 1000:g} mm depth); steady rate: -slope of a least-squares line "
+            f"through M(t) for {window[0]:g} <= t <= {window[1]:g} s. NRMSE (METHOD.md Eq. 22): RMSE over the "
+            "common points divided by |mean| of the reference (a single value: the relative error); reading "
+            "< 10 % accurate, 10-20 % good, 20-30 % fair, > 30 % poor.")
+
+
+def _metrics_table(rows: list[dict]) -> Table:
+    body = []
+    for row in rows:
+        time_s, level = number(row["time_s"]), number(row["level_m"])
+        body.append((row["case"], row["observable"], "" if math.isnan(time_s) else f"{time_s:g}",
+                     "" if math.isnan(level) else f"{level * 1000:g}", percent(row["nrmse"]), row["reading"],
+                     row["points"]))
+    return Table(("case", "observable", "t (s)", "z (mm)", "NRMSE", "reading", "points"), body)
+
+
+def _cases_table(cases: list[dict], columns: list[str], context: dict) -> Table:
+    header = ("case", "setting", "status", "wall time (s)", "steps", "particles", "particle-steps/s",
+              "mean neighbours", "threads", "steady rate (kg/s/m)") + tuple(
+        f"NRMSE {c.removeprefix('nrmse_')}" for c in columns)
+    body = [(case["case"], case["setting"], case["status"], _figure_number(case["wall_seconds"], "{:.1f}"),
+             case["steps"], case["particles"], _figure_number(case["particle_steps_per_second"], "{:.3g}"),
+             _figure_number(case["mean_neighbours"], "{:.1f}"), case["threads"],
+             _figure_number(case["steady_rate_kg_per_s_per_m"], "{:.4g}"))
+            + tuple(percent(case.get(c, "")) for c in columns) for case in cases]
+    wall = context.get("reference_wall_seconds")
+    body.append(("DEM reference", f"LIGGGHTS, ranks {context.get('reference_ranks')}", "stored",
+                 "" if wall is None else f"{wall:.1f}", "", "", "", "", "",
+                 f"{context['reference_steady_rate_kg_per_s_per_m']:.4g}") + ("",) * len(columns))
+    return Table(header, body)
+
+
+def blocks(folder: Path) -> list:
+    """The report's content, read from the folder's files."""
+    context = json.loads((folder / "campaign.json").read_text())
+    cases, rows = read_table(folder / "cases.csv"), read_table(folder / "metrics.csv")
+    columns = context["summary_columns"]
+    complete = _complete_cases(cases)
+    title = f"study: {context['study']} ({context['study_label']})" if context["study"] else "default case"
+    content = [Heading(f"Silo discharge: WC-MPS against DEM, {title}", 1),
+               Paragraph(f"Reference: `{context['reference']}`. Executor: {context['executor']}; campaign wall time "
+                         f"{context['campaign_wall_seconds']:.1f} s."),
+               Heading("Definitions"), Paragraph(_definitions(context))]
+    if context.get("note"):
+        content.append(Paragraph(context["note"]))
+    content += [Heading("Runs and mean errors"), _cases_table(cases, columns, context)]
+    failures = [case for case in cases if case["status"] != "complete"]
+    for case in failures:
+        content.append(Paragraph(f"Case {case['case']} ({case['setting']}) {case['status']}: {case['message']}"))
+    if not complete:
+        content.append(Paragraph("No case completed, so nothing was compared with the reference."))
+        return content
+    content += [Heading("NRMSE per observable and time"), _metrics_table(rows)]
+    figures = [("surfaces.png", "Free-surface profiles, WC-MPS against DEM.", plot_surfaces),
+               ("velocity.png", "Vertical-velocity profiles across the width.", plot_velocities),
+               ("discharge.png", "Discharged mass against time.", plot_discharge)]
+    content.append(Heading("Profiles and discharge"))
+    for name, caption, plot in figures:
+        plot(folder, cases, folder / name)
+        content.append(Figure(name, caption))
+    primary = _primary_case(cases)
+    plot_snapshots(folder, primary, folder / "snapshots.png")
+    content += [Heading("Snapshots"), Figure("snapshots.png", f"Speed of both codes' coarse-grained fields where the "
+                                             f"bulk density exceeds the surface threshold, WC-MPS "
+                                             f"({primary['setting']}) and DEM side by side; cyan: h(x).")]
+    if context["study"]:
+        plot_error_against_time(cases, columns, folder / "error_vs_time.png")
+        content += [Heading("Speed and accuracy"),
+                    Figure("error_vs_time.png", "Mean NRMSE against DEM of each observable against wall time.")]
+    convergence = read_table(folder / "convergence.csv")
+    if convergence:
+        content += [Heading("Convergence in l0"),
+                    Paragraph("Apparent order p of NRMSE ~ l0^p from a least-squares fit in log-log over the finest "
+                              f"spacings ({convergence[0]['l0_values_m']} m). The error against DEM includes the "
+                              "model's own difference from DEM, which does not shrink with l0, so p tends to 0 as "
+                              "that difference dominates."),
+                    Table(("observable", "order p"), [(row["observable"].removeprefix("nrmse_"),
+                                                      _figure_number(row["order"], "{:.2f}")) for row in convergence])]
+    return content
+
+
+# ------------------------------------------------------------------ rendering
+
+
+def _markdown(block) -> str:
+    if isinstance(block, Heading):
+        return "#" * block.level + " " + block.text
+    if isinstance(block, Paragraph):
+        return block.text
+    if isinstance(block, Table):
+        lines = ["| " + " | ".join(block.header) + " |", "|" + "---|" * len(block.header)]
+        lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in block.rows]
+        return "\n".join(lines)
+    return f"![{block.caption}]({block.file})\n\n*{block.caption}*"
+
+
+def _html(block, folder: Path) -> str:
+    if isinstance(block, Heading):
+        return f"<h{block.level}>{html.escape(block.text)}</h{block.level}>"
+    if isinstance(block, Paragraph):
+        return "<p>" + re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(block.text)) + "</p>"
+    if isinstance(block, Table):
+        head = "".join(f"<th>{html.escape(cell)}</th>" for cell in block.header)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(str(cell))}</td>" for cell in row) + "</tr>"
+                       for row in block.rows)
+        return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    encoded = base64.b64encode((folder / block.file).read_bytes()).decode("ascii")
+    return (f'<figure><img alt="{html.escape(block.caption)}" src="data:image/png;base64,{encoded}">'
+            f"<figcaption>{html.escape(block.caption)}</figcaption></figure>")
+
+
+STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+         "table{border-collapse:collapse;font-size:0.85em}td,th{border:1px solid #bbb;padding:2px 6px}"
+         "img{max-width:100%}")
+
+
+def render(folder: str | Path) -> None:
+    """Write the plots, report.html and, last, report.md into ``folder``."""
+    folder = Path(folder)
+    content = blocks(folder)
+    body = "\n".join(_html(block, folder) for block in content)
+    (folder / "report.html").write_text(f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>wcmps campaign"
+                                        f"</title><style>{STYLE}</style></head><body>\n{body}\n</body></html>\n")
+    (folder / "report.md").write_text("\n\n".join(_markdown(block) for block in content) + "\n")
