@@ -1,4 +1,4 @@
-"""Command line: ``wcmps run``, ``wcmps validate`` (and the DEM and campaign commands).
+"""Command line: ``wcmps run``, ``wcmps validate``, ``wcmps campaign`` and ``wcmps dem``.
 
 Errors a user can fix (a bad scene, a missing file) print one line ``wcmps: error: ...`` and
 exit with status 2; a run that blows up prints its message and exits with status 3.
@@ -51,8 +51,60 @@ def _dem(arguments: list[str]) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
+    if args.case == "silo":
+        from validation.campaign import campaign_cli
+
+        args.study, args.out = None, args.out or Path("results/silo")
+        args.scene = args.scene or _silo_scene()
+        return campaign_cli(args)
+    silo_only = [f"--{name.replace('_', '-')}" for name in SILO_OPTIONS if getattr(args, name) not in (None, False)]
+    if silo_only:
+        raise SceneError(f"{silo_only[0]} is an option of `wcmps validate silo`, not of dam_break")
     from validation.dam_break import validate_dam_break_cli
+    args.out = args.out or Path("results/dam_break")
     return validate_dam_break_cli(args)
+
+
+def _silo_scene() -> Path:
+    from validation.campaign import DEFAULT_SCENE
+    return DEFAULT_SCENE
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from validation.campaign import campaign_cli
+
+    args.scene = args.scene or _silo_scene()
+    return campaign_cli(args)
+
+
+# options `wcmps validate` takes for the silo only (shared with `wcmps campaign`)
+SILO_OPTIONS = ("reference", "end_time", "l0", "times", "velocity_time", "band", "workers", "threads",
+                "scheduler")
+
+
+def _add_silo_options(parser: argparse.ArgumentParser, suffix: str = "") -> None:
+    """The options of a silo comparison against the DEM reference (campaign and validate silo)."""
+    parser.add_argument("--reference", type=Path, default=None, metavar="DIR",
+                        help="stored DEM reference folder (default validation/cases/silo/reference)" + suffix)
+    parser.add_argument("--end-time", type=float, default=None, metavar="S",
+                        help="simulated discharge time of every case (default: the scene's end_time)" + suffix)
+    parser.add_argument("--l0", type=float, nargs="+", default=None, metavar="M",
+                        help="particle spacing in m for quick runs (several: the spacings of --study "
+                             "resolution)" + suffix)
+    parser.add_argument("--times", type=float, nargs="+", default=None, metavar="S",
+                        help="surface-profile times in s (default 0.4 0.5 0.6 0.7, the paper's; those "
+                             "within a shorter run otherwise)" + suffix)
+    parser.add_argument("--velocity-time", type=float, default=None, metavar="S",
+                        help="time of the velocity profiles in s (default 0.5)" + suffix)
+    parser.add_argument("--band", type=float, default=None, metavar="M",
+                        help="half-width of the band the velocity profiles average over, m (default 0.005)" + suffix)
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="local worker processes (default: one per case up to the cores)" + suffix)
+    parser.add_argument("--threads", type=int, default=None, metavar="N",
+                        help="Numba threads per case (default: cores / workers)" + suffix)
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run each case as a task on this Dask distributed scheduler, e.g. "
+                             "tcp://host:8786 (needs pip install 'wcmps[distributed]')" + suffix)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -83,17 +135,46 @@ def build_parser() -> argparse.ArgumentParser:
                                                "(wcmps dem --help lists its options)")
 
     validate = sub.add_parser(
-        "validate", help="run a validation case and compare it with its reference (dam_break: Martin & Moyce 1952)",
+        "validate", help="run a validation case and compare it with its reference (dam_break: Martin & Moyce 1952; "
+                         "silo: the DEM reference)",
         description="Run a shipped validation case and compare it with its reference data. "
-                    "dam_break: surge-front position against Martin & Moyce (1952).")
-    validate.add_argument("case", nargs="?", default="dam_break", choices=["dam_break"],
+                    "dam_break: surge-front position against Martin & Moyce (1952). "
+                    "silo: free surface, vertical-velocity profiles and discharge against the stored LIGGGHTS "
+                    "reference, with NRMSE (METHOD.md Eq. 22) and a report (the default campaign).")
+    validate.add_argument("case", nargs="?", default="dam_break", choices=["dam_break", "silo"],
                           help="validation case (default dam_break)")
-    validate.add_argument("--out", type=Path, default=Path("results/dam_break"), metavar="DIR",
-                          help="output directory (default results/dam_break)")
+    validate.add_argument("--out", type=Path, default=None, metavar="DIR",
+                          help="output directory (default results/dam_break or results/silo)")
     validate.add_argument("--scene", type=Path, default=None, metavar="SCENE.toml",
                           help="use this scene instead of the shipped one")
     validate.add_argument("--quiet", action="store_true", help="no progress line")
+    _add_silo_options(validate, suffix=" [silo]")
     validate.set_defaults(handler=_validate)
+
+    campaign = sub.add_parser(
+        "campaign", help="run the silo against the stored DEM reference (or a speed-accuracy study) and write a report",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="With no arguments: run the silo scene at its default resolution, extract the free surface "
+                    "h(x) at 0.4-0.7 s, the vertical-velocity profiles at 20 and 80 mm at 0.5 s and the discharge "
+                    "from both codes by the same functions, score them with NRMSE (METHOD.md Eq. 22) and write "
+                    "OUT/report/report.md and report.html. --study runs one case per setting, in parallel.",
+        epilog="studies:\n"
+               "  resolution     l0 = 4, 3, 2 mm (or the --l0 values); adds the convergence order in l0\n"
+               "  kernel_radius  re / l0 = 2.1, 3.1, 4.0\n"
+               "  viscosity      viscous term explicit / implicit (a case its dt bounds make too long is\n"
+               "                 reported as refused, with the reason)\n"
+               "  cfl            C = 0.2, 0.5, 1.0\n"
+               "output: OUT/cases/<case>/ (run + observables/), OUT/report/ (report.md, report.html, PNG,\n"
+               "metrics.csv, cases.csv, data/); the report folder exists only when complete.")
+    campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl"], default=None,
+                          help="speed-accuracy study (default: the single default case)")
+    campaign.add_argument("--scene", type=Path, default=None, metavar="SCENE.toml",
+                          help="scene to run (default validation/cases/silo/scene.toml)")
+    campaign.add_argument("--out", type=Path, default=Path("results/campaign"), metavar="DIR",
+                          help="output directory (default results/campaign)")
+    campaign.add_argument("--quiet", action="store_true", help="no progress lines")
+    _add_silo_options(campaign)
+    campaign.set_defaults(handler=_campaign)
     return parser
 
 
@@ -105,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
         except SceneError as exc:
             print(f"wcmps: error: {exc}", file=sys.stderr)
             return EXIT_USAGE
+    from validation import ValidationError  # the validation layer's one-line errors
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "handler", None):
@@ -112,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return args.handler(args)
-    except SceneError as exc:
+    except (SceneError, ValidationError) as exc:
         print(f"wcmps: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except SimulationError as exc:

@@ -1,0 +1,291 @@
+"""Campaigns end to end on the tiny silo (l0 = 6 mm, 0.1 s), against a DEM-format reference
+made from the tiny silo's own run (conftest.py): local processes, a Dask LocalCluster, the
+command line, and bad input.
+
+The known answer: a case with the reference run's settings reproduces it (the solver is
+deterministic), so its NRMSE is zero up to the float32 storage of the reference fields
+(relative 6e-8); a case at twice the time step is a different run, and still agrees to
+better than 10 % (the paper's "accurate") because the CFL time-step error is small.
+"""
+
+import csv
+import math
+import re
+
+import numpy as np
+import pytest
+
+from validation import ValidationError, campaign, metrics
+from validation import observables as obs
+from wcmps import cli
+
+from .conftest import END_TIME, reference_from_run
+
+FIGURES = ("surfaces.png", "velocity.png", "discharge.png", "snapshots.png")
+
+
+def read_csv(path):
+    with open(path, newline="") as stream:
+        return list(csv.DictReader(stream))
+
+
+def markdown_tables(text):
+    """Every Markdown table of a report as a list of rows (lists of cell strings), header first."""
+    tables, current = [], []
+    for line in text.splitlines():
+        if line.startswith("|") and not line.startswith("|---"):
+            current.append([cell.strip() for cell in line.strip().strip("|").split("|")])
+        elif not line.startswith("|---") and current:
+            tables.append(current)
+            current = []
+    if current:
+        tables.append(current)
+    return tables
+
+
+def two_cases(scene):
+    return [campaign.Case("same", str(scene), (), END_TIME, "cfl = 0.2"),
+            campaign.Case("cfl_0.4", str(scene), (("cfl", 0.4),), END_TIME, "cfl = 0.4")]
+
+
+@pytest.fixture(scope="module")
+def local_campaign(tiny_scene, self_reference, tmp_path_factory):
+    out = tmp_path_factory.mktemp("campaign")
+    result = campaign.run_campaign(two_cases(tiny_scene), self_reference, out, study="cfl", workers=2,
+                                   threads=1, progress=False)
+    return result, out
+
+
+def test_the_campaign_writes_a_complete_report(local_campaign):
+    result, out = local_campaign
+    report = out / "report"
+    assert result.report_dir == report
+    for name in ("report.md", "report.html", "metrics.csv", "cases.csv", "campaign.json", "error_vs_time.png") + FIGURES:
+        assert (report / name).is_file(), name
+    assert not (out / "report.partial").exists()
+    assert [o.status for o in result.outcomes] == ["complete", "complete"]
+    # observables next to each run's snapshots, the same as those the report was built from
+    for case in ("same", "cfl_0.4"):
+        beside = obs.read_surfaces(out / "cases" / case / "observables")
+        used = obs.read_surfaces(report / "data" / case)
+        for a, b in zip(beside, used):
+            np.testing.assert_array_equal(a.height, b.height)
+        assert (out / "cases" / case / "observables" / "surface.pvd").is_file()
+
+
+def test_a_case_with_the_reference_settings_reproduces_it(local_campaign):
+    result, _ = local_campaign
+    same = [row for row in result.scores if row["case"] == "same"]
+    assert {row["observable"] for row in same} == {"surface", "vertical_velocity", "discharged_mass", "steady_rate"}
+    for row in same:
+        assert row["nrmse"] < 1e-6, row
+
+
+def test_a_case_at_twice_the_time_step_differs_but_is_accurate(local_campaign):
+    result, _ = local_campaign
+    other = {(row["observable"], row["level_m"]): row["nrmse"] for row in result.scores
+             if row["case"] == "cfl_0.4" and row["observable"] == "vertical_velocity"}
+    assert all(1e-4 < value < 0.10 for value in other.values()), other
+
+
+def test_the_scores_are_those_of_the_csvs(local_campaign):
+    """metrics.csv recomputed by hand (Eq. 22) from the observables' CSVs the report ships."""
+    _, out = local_campaign
+    report = out / "report"
+    rows = read_csv(report / "metrics.csv")
+    reference_surfaces = {s.time: s for s in obs.read_surfaces(report / "data" / "reference")}
+    reference_velocities = {(v.time, v.level): v for v in obs.read_velocities(report / "data" / "reference")}
+    checked = 0
+    for row in rows:
+        folder = report / "data" / row["case"]
+        if row["observable"] == "surface":
+            candidate = {s.time: s for s in obs.read_surfaces(folder)}[float(row["time_s"])]
+            reference = reference_surfaces[float(row["time_s"])]
+            difference = reference.height - candidate.height
+            expected = math.sqrt(np.mean(difference ** 2)) / np.mean(reference.height)
+        elif row["observable"] == "vertical_velocity":
+            key = (float(row["time_s"]), float(row["level_m"]))
+            candidate = {(v.time, v.level): v for v in obs.read_velocities(folder)}[key]
+            reference = reference_velocities[key]
+            expected = metrics.nrmse(reference.vertical_velocity, candidate.vertical_velocity)
+        elif row["observable"] == "steady_rate":
+            reference_rate, candidate_rate = obs.read_steady(report / "data" / "reference")[0].rate, obs.read_steady(folder)[0].rate
+            expected = abs(candidate_rate - reference_rate) / abs(reference_rate)
+        else:
+            continue
+        assert float(row["nrmse"]) == pytest.approx(expected, rel=1e-6, abs=1e-12), row
+        assert row["reading"] == metrics.reading(float(row["nrmse"]))
+        checked += 1
+    assert checked == 2 * (2 + 2 + 1)          # per case: 2 surface times, 2 levels, the rate
+
+
+def test_the_report_shows_the_numbers_of_its_csvs(local_campaign):
+    _, out = local_campaign
+    report = out / "report"
+    text = (report / "report.md").read_text()
+    tables = markdown_tables(text)
+    metric_table = next(t for t in tables if t[0][:2] == ["case", "observable"])
+    rows = read_csv(report / "metrics.csv")
+    assert len(metric_table) - 1 == len(rows)
+    for shown, row in zip(metric_table[1:], rows):
+        assert shown[0] == row["case"] and shown[1] == row["observable"]
+        assert shown[4] == f"{100 * float(row['nrmse']):.2f} %"
+        assert shown[5] == row["reading"]
+    case_table = next(t for t in tables if t[0][:2] == ["case", "setting"])
+    cases = read_csv(report / "cases.csv")
+    header = case_table[0]
+    for shown, row in zip(case_table[1:], cases):
+        assert shown[header.index("wall time (s)")] == f"{float(row['wall_seconds']):.1f}"
+        assert shown[header.index("NRMSE surface_mean")] == f"{100 * float(row['nrmse_surface_mean']):.2f} %"
+        # and cases.csv's mean is the mean of metrics.csv's surface rows
+        surface = [float(r["nrmse"]) for r in rows if r["case"] == row["case"] and r["observable"] == "surface"]
+        assert float(row["nrmse_surface_mean"]) == pytest.approx(np.mean(surface), rel=1e-8, abs=1e-15)
+    assert case_table[-1][0] == "DEM reference" and case_table[-1][3] == "1234.5"
+    # the HTML is self-contained: every figure inline, the same numbers
+    page = (report / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == len(FIGURES) + 1
+    assert not re.search(r'src="(?!data:)', page)
+    assert f"{100 * float(rows[-3]['nrmse']):.2f} %" in page
+
+
+def test_the_run_table_comes_from_run_json(local_campaign):
+    import json
+
+    _, out = local_campaign
+    for row in read_csv(out / "report" / "cases.csv"):
+        run = json.loads((out / "cases" / row["case"] / "run.json").read_text())
+        assert float(row["wall_seconds"]) == pytest.approx(run["wall_seconds"], rel=1e-8)
+        assert int(row["steps"]) == run["steps"]
+        assert int(row["particles"]) == run["particles"]["total"]
+        assert float(row["particle_steps_per_second"]) == pytest.approx(run["particle_steps_per_second_after_first"],
+                                                                        rel=1e-8)
+    # C = 0.4 takes half the steps of C = 0.2 (the CFL bound sets dt in this scene)
+    steps = {row["case"]: int(row["steps"]) for row in read_csv(out / "report" / "cases.csv")}
+    assert steps["cfl_0.4"] == pytest.approx(steps["same"] / 2, rel=0.01)
+
+
+def test_the_same_campaign_on_a_dask_cluster(local_campaign, tiny_scene, self_reference, tmp_path):
+    """One task per case on a LocalCluster (separate worker process); the results gathered
+    into the report are those of the local run."""
+    distributed = pytest.importorskip("distributed")
+    local, _ = local_campaign
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        result = campaign.run_campaign(two_cases(tiny_scene)[:1], self_reference, tmp_path, threads=1,
+                                       scheduler=cluster.scheduler_address, progress=False)
+    assert (tmp_path / "report" / "report.md").is_file()
+    assert [o.status for o in result.outcomes] == ["complete"]
+    local_same = [row for row in local.scores if row["case"] == "same"]
+    assert [row["nrmse"] for row in result.scores] == [row["nrmse"] for row in local_same]
+    assert "dask" in (tmp_path / "report" / "report.md").read_text()
+
+
+def test_an_unreachable_scheduler_is_one_line(tiny_scene, self_reference, tmp_path):
+    pytest.importorskip("distributed")
+    with pytest.raises(ValidationError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
+        campaign.run_dask([], "tcp://127.0.0.1:9", 1, progress=False, connect_timeout="1s")
+
+
+def test_viscosity_study_reports_the_refused_explicit_case(tiny_scene, self_reference, tmp_path, capsys):
+    code = cli.main(["campaign", "--study", "viscosity", "--scene", str(tiny_scene), "--reference",
+                     str(self_reference), "--out", str(tmp_path), "--threads", "1", "--quiet"])
+    assert code == 0
+    cases = {row["case"]: row for row in read_csv(tmp_path / "report" / "cases.csv")}
+    explicit, implicit = cases["viscosity_treatment_explicit"], cases["viscosity_treatment_implicit"]
+    assert explicit["status"] == "refused"
+    assert "the viscous bound allows dt" in explicit["message"]
+    assert implicit["status"] == "complete" and float(implicit["nrmse_surface_mean"]) < 1e-6
+    report = (tmp_path / "report" / "report.md").read_text()
+    assert "viscosity_treatment_explicit (viscosity_treatment = explicit) refused: the viscous bound" in report
+    assert "viscosity_treatment_explicit: refused" in capsys.readouterr().out
+
+
+def test_validate_silo_is_the_default_campaign(tiny_scene, self_reference, tmp_path, capsys):
+    code = cli.main(["validate", "silo", "--scene", str(tiny_scene), "--reference", str(self_reference),
+                     "--out", str(tmp_path), "--end-time", "0.05", "--threads", "1", "--quiet"])
+    assert code == 0
+    rows = read_csv(tmp_path / "report" / "metrics.csv")
+    assert {float(r["time_s"]) for r in rows if r["observable"] == "surface"} == {0.05}
+    assert "surface at t = 0.05 s: NRMSE" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ bad input
+
+
+def one_error_line(capsys):
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1, error
+    assert error[0].startswith("wcmps: error: ")
+    return error[0]
+
+
+def campaign_args(scene, reference, out, *extra):
+    return ["campaign", "--scene", str(scene), "--reference", str(reference), "--out", str(out), "--quiet", *extra]
+
+
+def test_a_missing_reference_is_one_line_and_nothing_is_written(tiny_scene, tmp_path, capsys):
+    code = cli.main(campaign_args(tiny_scene, tmp_path / "no_reference", tmp_path / "out"))
+    assert code == 2
+    assert "does not exist" in one_error_line(capsys)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_reference_without_bulk_density_is_one_line(tiny_scene, tiny_run, tmp_path, capsys):
+    reference = reference_from_run(tiny_run, tmp_path / "reference", drop_field="bulk_density")
+    code = cli.main(campaign_args(tiny_scene, reference, tmp_path / "out"))
+    assert code == 2
+    assert "has no point field 'bulk_density'" in one_error_line(capsys)
+    assert not (tmp_path / "out" / "report").exists()
+
+
+@pytest.mark.parametrize("times, message", [(["0.3"], "t = 0.3 s lies outside the run (0 to 0.1 s)"),
+                                            (["0.07"], "t = 0.07 s is not an output time of the run")])
+def test_times_outside_the_run_are_one_line_before_anything_runs(tiny_scene, self_reference, tmp_path, capsys,
+                                                                 times, message):
+    code = cli.main(campaign_args(tiny_scene, self_reference, tmp_path / "out", "--times", *times))
+    assert code == 2
+    assert message in one_error_line(capsys)
+    assert not (tmp_path / "out" / "cases").exists() and not (tmp_path / "out" / "report").exists()
+
+
+def test_a_report_that_fails_midway_leaves_nothing_looking_complete(tiny_scene, self_reference, tmp_path,
+                                                                    monkeypatch):
+    """An older complete report is removed when the campaign starts running, and a failure while
+    writing the new one leaves only report.partial, without report.md."""
+    old = tmp_path / "report"
+    old.mkdir()
+    (old / "report.md").write_text("an older campaign's report\n")
+    from validation import report
+
+    def broken(folder):
+        raise RuntimeError("plotting failed")
+
+    monkeypatch.setattr(report, "render", broken)
+    with pytest.raises(RuntimeError, match="plotting failed"):
+        campaign.run_campaign([campaign.Case("same", str(tiny_scene), (), 0.05)], self_reference, tmp_path,
+                              threads=1, progress=False)
+    assert not old.exists()
+    assert (tmp_path / "report.partial" / "metrics.csv").is_file()
+    assert not (tmp_path / "report.partial" / "report.md").exists()
+
+
+def test_study_cases():
+    cases = campaign.study_cases("resolution", "scene.toml", 0.5)
+    assert [c.overrides for c in cases] == [{"l0": 0.004}, {"l0": 0.003}, {"l0": 0.002}]
+    assert {c.end_time for c in cases} == {0.5}
+    assert [c.overrides for c in campaign.study_cases("resolution", "s", None, [0.006, 0.005])] == [
+        {"l0": 0.006}, {"l0": 0.005}]
+    assert [c.overrides for c in campaign.study_cases("cfl", "s", None, [0.006])] == [
+        {"l0": 0.006, "cfl": 0.2}, {"l0": 0.006, "cfl": 0.5}, {"l0": 0.006, "cfl": 1.0}]
+    assert [c.overrides["re_over_l0"] for c in campaign.study_cases("kernel_radius", "s")] == [2.1, 3.1, 4.0]
+    with pytest.raises(ValidationError, match="unknown study"):
+        campaign.study_cases("speed", "s")
+    with pytest.raises(ValidationError, match="one spacing"):
+        campaign.study_cases(None, "s", None, [0.004, 0.003])
+
+
+def test_default_plan_of_a_full_and_a_short_run():
+    plan, note = campaign.default_plan(1.0, [0.0, 0.1, 0.4, 0.5, 0.6, 0.7, 1.0])
+    assert plan.surface_times == (0.4, 0.5, 0.6, 0.7) and plan.velocity_time == 0.5 and note == ""
+    plan, note = campaign.default_plan(0.2, [0.0, 0.1, 0.2, 0.3])
+    assert plan.surface_times == (0.1, 0.2) and plan.velocity_time == 0.2
+    assert "ends at 0.2 s" in note
