@@ -305,21 +305,14 @@ class CampaignResult:
     scores: list[dict]
 
 
-def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENCE, out: str | Path = DEFAULT_OUT,
-                 study: str | None = None, workers: int | None = None, threads: int | None = None,
-                 scheduler: str | None = None, band: float = obs.DEFAULT_BAND,
-                 surface_times: Sequence[float] | None = None, velocity_time: float | None = None,
-                 progress: bool = True) -> CampaignResult:
-    """Check everything, run the cases, score them against the reference and write the report.
-
-    workers: local processes (default: one per case up to the cores); threads: Numba threads
-    per case (default: cores / workers; on Dask: the worker's cores / its task slots)."""
+def load_cases(cases: list[Case]) -> tuple[dict, dict[str, str]]:
+    """Each case's scene (name -> Scene) and the cases refused up front (name -> message): a
+    setting the scene rules out is that case's result; a missing scene file is an error."""
     from wcmps.errors import SceneError
 
-    out = Path(out)
-    reference = obs.load_reference(reference_dir)
-    final, staging = out / "report", out / "report.partial"
-
+    names = [case.name for case in cases]
+    if len(set(names)) != len(names):
+        raise ValidationError(f"case names must be unique: {', '.join(names)}")
     scenes, refused = {}, {}
     for case in cases:
         try:
@@ -330,32 +323,53 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
             refused[case.name] = str(refusal)
     if not scenes:
         raise ValidationError("every case was refused: " + "; ".join(f"{k}: {v}" for k, v in refused.items()))
-    end_times = {name: (case.end_time or scenes[name].numerics.end_time) for case in cases
-                 for name in [case.name] if name in scenes}
+    return scenes, refused
+
+
+def execute(jobs: list[tuple], scheduler: str | None, workers: int | None, threads: int | None,
+            progress: bool) -> tuple[list[CaseOutcome], str]:
+    """Run the jobs on Dask (``scheduler``) or local processes; the outcomes and a description
+    of the executor for the report."""
+    if scheduler:
+        _say(progress, f"{len(jobs)} case(s) on the Dask scheduler at {scheduler}")
+        return run_dask(jobs, scheduler, threads, progress), f"Dask distributed at {scheduler}"
+    cores = os.cpu_count() or 1
+    workers = max(1, min(workers or cores, len(jobs)))
+    threads = threads or max(1, cores // workers)   # workers x threads <= cores
+    _say(progress, f"{len(jobs)} case(s) on {workers} local process(es), {threads} thread(s) each")
+    return run_local(jobs, workers, threads, progress), f"local processes ({workers} x {threads} threads)"
+
+
+def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENCE, out: str | Path = DEFAULT_OUT,
+                 study: str | None = None, workers: int | None = None, threads: int | None = None,
+                 scheduler: str | None = None, band: float = obs.DEFAULT_BAND,
+                 surface_times: Sequence[float] | None = None, velocity_time: float | None = None,
+                 progress: bool = True) -> CampaignResult:
+    """Check everything, run the cases, score them against the reference and write the report.
+
+    workers: local processes (default: one per case up to the cores); threads: Numba threads
+    per case (default: cores / workers; on Dask: the worker's cores / its task slots)."""
+    out = Path(out)
+    reference = obs.load_reference(reference_dir)
+    scenes, refused = load_cases(cases)
+    end_times = {case.name: case.end_time or scenes[case.name].numerics.end_time
+                 for case in cases if case.name in scenes}
     end_time = min(end_times.values())
     plan, note = default_plan(end_time, reference.times, band, surface_times, velocity_time)
-    for case in cases:
-        if case.name in scenes:
-            check_times(plan, end_times[case.name], scenes[case.name].numerics.output_interval, reference)
+    for name, scene in scenes.items():
+        check_times(plan, end_times[name], scene.numerics.output_interval, reference)
     window = obs.steady_window(min(end_time, float(reference.discharge.time[-1])), plan.steady_start, plan.steady_end)
     reference_observed = obs.observe_reference(reference, plan, window)
 
     # the input is good: from here on the cases overwrite their folders, so an older report
     # would no longer describe them
+    final, staging = out / "report", out / "report.partial"
     shutil.rmtree(final, ignore_errors=True)
     shutil.rmtree(staging, ignore_errors=True)
     jobs = [(case, str(out / "cases" / case.name), reference.grid, reference.kernel_width, plan, window)
             for case in cases if case.name in scenes]
-    cores = os.cpu_count() or 1
     started = time.perf_counter()
-    if scheduler:
-        _say(progress, f"{len(jobs)} case(s) on the Dask scheduler at {scheduler}")
-        ran = run_dask(jobs, scheduler, threads, progress)
-    else:
-        workers = max(1, min(workers or cores, len(jobs)))
-        threads = threads or max(1, cores // workers)
-        _say(progress, f"{len(jobs)} case(s) on {workers} local process(es), {threads} thread(s) each")
-        ran = run_local(jobs, workers, threads, progress)
+    ran, executor = execute(jobs, scheduler, workers, threads, progress)
     by_name = {outcome.case.name: outcome for outcome in ran}
     outcomes = [by_name.get(case.name) or CaseOutcome(case, "refused", refused[case.name], "")
                 for case in cases]
@@ -365,8 +379,7 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
                "reference_ranks": reference.metadata.get("ranks"), "reference_depth_m": reference.depth,
                "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
                "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,
-               "campaign_wall_seconds": time.perf_counter() - started,
-               "executor": f"dask {scheduler}" if scheduler else f"local processes ({workers} x {threads} threads)",
+               "campaign_wall_seconds": time.perf_counter() - started, "executor": executor,
                "command": " ".join(sys.argv) if sys.argv else ""}
     scores = write_report_folder(staging, reference_observed, outcomes, context)
     os.replace(staging, final)

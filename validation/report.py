@@ -69,6 +69,14 @@ def percent(text: str) -> str:
     return "n/a" if not math.isfinite(value) else PERCENT.format(100.0 * value)
 
 
+def _with_reading(text: str) -> str:
+    """A mean NRMSE with the paper's reading, e.g. ``8.31 % (accurate)``."""
+    from .metrics import reading
+
+    value = number(text)
+    return percent(text) if not math.isfinite(value) else f"{percent(text)} ({reading(value)})"
+
+
 def _figure_number(text: str, digits: str = "{:.3g}") -> str:
     value = number(text)
     return "" if not math.isfinite(value) else digits.format(value)
@@ -266,7 +274,7 @@ def _cases_table(cases: list[dict], columns: list[str], context: dict) -> Table:
              case["steps"], case["particles"], _figure_number(case["particle_steps_per_second"], "{:.3g}"),
              _figure_number(case["mean_neighbours"], "{:.1f}"), case["threads"],
              _figure_number(case["steady_rate_kg_per_s_per_m"], "{:.4g}"))
-            + tuple(percent(case.get(c, "")) for c in columns) for case in cases]
+            + tuple(_with_reading(case.get(c, "")) for c in columns) for case in cases]
     wall = context.get("reference_wall_seconds")
     body.append(("DEM reference", f"LIGGGHTS, ranks {context.get('reference_ranks')}", "stored",
                  "" if wall is None else f"{wall:.1f}", "", "", "", "", "",

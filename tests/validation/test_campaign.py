@@ -136,7 +136,8 @@ def test_the_report_shows_the_numbers_of_its_csvs(local_campaign):
     header = case_table[0]
     for shown, row in zip(case_table[1:], cases):
         assert shown[header.index("wall time (s)")] == f"{float(row['wall_seconds']):.1f}"
-        assert shown[header.index("NRMSE surface_mean")] == f"{100 * float(row['nrmse_surface_mean']):.2f} %"
+        mean = float(row["nrmse_surface_mean"])
+        assert shown[header.index("NRMSE surface_mean")] == f"{100 * mean:.2f} % ({metrics.reading(mean)})"
         # and cases.csv's mean is the mean of metrics.csv's surface rows
         surface = [float(r["nrmse"]) for r in rows if r["case"] == row["case"] and r["observable"] == "surface"]
         assert float(row["nrmse_surface_mean"]) == pytest.approx(np.mean(surface), rel=1e-8, abs=1e-15)
@@ -170,13 +171,14 @@ def test_the_same_campaign_on_a_dask_cluster(local_campaign, tiny_scene, self_re
     distributed = pytest.importorskip("distributed")
     local, _ = local_campaign
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
         result = campaign.run_campaign(two_cases(tiny_scene)[:1], self_reference, tmp_path, threads=1,
-                                       scheduler=cluster.scheduler_address, progress=False)
+                                       scheduler=address, progress=False)
     assert (tmp_path / "report" / "report.md").is_file()
     assert [o.status for o in result.outcomes] == ["complete"]
     local_same = [row for row in local.scores if row["case"] == "same"]
     assert [row["nrmse"] for row in result.scores] == [row["nrmse"] for row in local_same]
-    assert "dask" in (tmp_path / "report" / "report.md").read_text()
+    assert f"Dask distributed at {address}" in (tmp_path / "report" / "report.md").read_text()
 
 
 def test_an_unreachable_scheduler_is_one_line(tiny_scene, self_reference, tmp_path):
@@ -289,3 +291,59 @@ def test_default_plan_of_a_full_and_a_short_run():
     plan, note = campaign.default_plan(0.2, [0.0, 0.1, 0.2, 0.3])
     assert plan.surface_times == (0.1, 0.2) and plan.velocity_time == 0.2
     assert "ends at 0.2 s" in note
+
+
+def synthetic_observables(error, plan, window):
+    """Observables of a fill whose surface lies ``error`` x 0.1 m above the reference's and whose
+    velocities and discharge are ``1 + error`` times the reference's, so that every NRMSE is
+    proportional to ``error``."""
+    from math import sqrt
+
+    from scipy.special import erfc
+
+    from dem_reference.coarse_grain import Fields, Grid
+
+    grid = Grid.covering((0.0, 0.15), (-0.02, 0.2), 0.002)
+    x, y = np.meshgrid(grid.x, grid.y)
+    fields = []
+    for t in (0.0,) + plan.times:
+        density = 950.0 * 0.5 * erfc((y - 0.1 * (1 + error) + 0.02 * t) / (sqrt(2) * 0.003))
+        velocity = np.zeros(x.shape + (3,))
+        velocity[:, :, 1] = -(1 + error) * 0.3 * (1 - ((x - 0.075) / 0.1) ** 2)
+        fields.append(Fields(t, grid, 1.0, density / 950.0, density, velocity))
+    time = np.round(np.arange(0.0, 0.2 + 1e-9, 0.01), 10)
+    out = (1 + error) * 12.0 * time
+    discharge = obs.Discharge(time, 40.0 - out, out)
+    return obs.observe(fields, discharge, plan, "synthetic", window)
+
+
+def test_a_resolution_study_report_gives_the_convergence_order(tmp_path):
+    """Errors made to fall as l0^2 (no solver run): the report's convergence order is 2 for every
+    observable from the three finest of four spacings, the coarsest (off the power law) left out."""
+    plan = obs.Plan(surface_times=(0.1, 0.2), velocity_time=0.2)
+    window = (0.1, 0.2)
+    spacings = [0.008, 0.004, 0.003, 0.002]
+    outcomes = []
+    for index, l0 in enumerate(spacings):
+        error = 0.2 if index == 0 else 2500.0 * l0 ** 2       # 4 %, 2.25 %, 1 % for 4, 3, 2 mm
+        case = campaign.Case(f"l0_{l0 * 1000:g}mm", "scene.toml", (("l0", l0),), 0.2, f"l0 = {l0:g}")
+        outcomes.append(campaign.CaseOutcome(case, "complete", "", "", {"l0_m": l0, "wall_seconds": 1.0 / l0},
+                                             synthetic_observables(error, plan, window)))
+    outcomes.append(campaign.CaseOutcome(campaign.Case("l0_1mm", "scene.toml", (("l0", 0.001),), 0.2, "l0 = 0.001"),
+                                         "refused", "the cfl bound allows dt <= ...", ""))
+    context = {"study": "resolution", "study_label": "l0", "reference": "synthetic", "reference_wall_seconds": 10.0,
+               "reference_ranks": [2], "reference_depth_m": 0.04, "kernel_width_m": 0.003, "grid_spacing_m": 0.002,
+               "plan": {"surface_fraction": 0.5, "band": 0.005, "steady_window": list(window)}, "note": "",
+               "campaign_wall_seconds": 1.0, "executor": "none"}
+    campaign.write_report_folder(tmp_path / "report", synthetic_observables(0.0, plan, window), outcomes, context)
+    orders = {row["observable"]: float(row["order"]) for row in read_csv(tmp_path / "report" / "convergence.csv")}
+    assert set(orders) == {"nrmse_surface_mean", "nrmse_vertical_velocity_z20mm", "nrmse_vertical_velocity_z80mm",
+                           "nrmse_discharged_mass", "nrmse_steady_rate"}
+    for name, order in orders.items():
+        # the surface reads the erfc step by linear interpolation (<= 0.04 mm, test_observables)
+        # against shifts of 1 to 4 mm; the others scale exactly
+        assert order == pytest.approx(2.0, abs=0.01 if name == "nrmse_surface_mean" else 1e-9), name
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "## Convergence in l0" in text and "| surface_mean | 2.00 |" in text
+    assert "l0_1mm (l0 = 0.001) refused: the cfl bound" in text
+    assert (tmp_path / "report" / "error_vs_time.png").is_file()
