@@ -277,3 +277,24 @@ def test_a_missing_or_incomplete_reference_is_refused(tmp_path, self_reference):
     (tmp_path / "partial" / "dem_setup.json").write_text(json.dumps({"depth": 0.04, "coarse_grain_width": 0.003}))
     with pytest.raises(ValidationError, match=r"incomplete: fields/fields.pvd is missing"):
         obs.load_reference(tmp_path / "partial")
+
+
+def test_the_stored_dem_reference_reads_as_the_silo_it_models():
+    """The shipped reference (validation/cases/silo/reference): its settled fill has the
+    continuum's bulk density (the DEM grain density is matched to 950 kg/m^3 at the nominal
+    packing; the measured packing differs by ~1 %, so 3 %), a free surface at the 0.29 m fill
+    height within 1.5 grain diameters (the poured fill settles to 0.291 m, run_metadata.json,
+    and its top is rough by a grain), and 0.15 m x 0.29 m x 950 kg/m^3 = 41.3 kg per metre of
+    depth inside, within 3 %."""
+    from validation.campaign import DEFAULT_REFERENCE
+
+    if not (DEFAULT_REFERENCE / "fields" / "fields.pvd").is_file():
+        pytest.skip("the stored DEM reference is not in this checkout")
+    reference = obs.load_reference(DEFAULT_REFERENCE)
+    assert [round(t, 6) for t in reference.times][:1] == [0.0] and reference.times[-1] >= 0.7
+    settled = obs.settled_bulk_density(reference.fields[0])
+    assert settled == pytest.approx(950.0, rel=0.03)
+    surface = obs.free_surface(reference.fields[0], 0.5 * settled)
+    assert np.abs(surface.height - 0.29).max() < 0.003
+    assert reference.discharge.mass_inside[0] == pytest.approx(0.15 * 0.29 * 950.0, rel=0.03)
+    assert reference.discharge.time[0] == 0.0
