@@ -7,6 +7,7 @@ matters, and it is reported).
 
     python benchmarks/silo_discharge.py [--treatment implicit|explicit] [--end-time 1.0]
                                         [--settle-max 0.5] [--mu-max PA_S]
+                                        [--set TABLE.KEY=VALUE ...] [--out DIR]
 """
 
 from __future__ import annotations
@@ -15,14 +16,36 @@ import argparse
 import json
 import os
 import tempfile
+import tomllib
 from pathlib import Path
 
 import numba
+import numpy as np
 
 from wcmps import scene as scene_module
 from wcmps.simulate import run_scene
 
 SCENE = Path(__file__).resolve().parents[1] / "validation" / "cases" / "silo" / "scene.toml"
+
+
+def override(raw: dict, assignment: str) -> None:
+    """Apply ``table.key=value`` (value parsed as TOML) to the raw scene dictionary."""
+    path, _, text = assignment.partition("=")
+    *tables, key = path.strip().split(".")
+    target = raw
+    for table in tables:
+        target = target.setdefault(table, {})
+    target[key] = tomllib.loads(f"v = {text.strip()}")["v"]
+
+
+def steady_rate(discharge_csv: Path, start: float) -> float | None:
+    """Least-squares slope of the discharged mass after ``start`` s (kg/s per m), or None if the
+    run ended before twice that."""
+    data = np.genfromtxt(discharge_csv, delimiter=",", names=True)
+    late = data["time_s"] >= start
+    if data["time_s"][-1] < 2 * start or late.sum() < 3:
+        return None
+    return float(np.polyfit(data["time_s"][late], data["discharged_mass_kg_per_m"][late], 1)[0])
 
 
 def main() -> None:
@@ -31,6 +54,9 @@ def main() -> None:
     parser.add_argument("--end-time", type=float, default=1.0)
     parser.add_argument("--settle-max", type=float, default=None, help="override settling.max_time")
     parser.add_argument("--mu-max", type=float, default=None, help="override material.mu_max")
+    parser.add_argument("--set", action="append", default=[], metavar="TABLE.KEY=VALUE",
+                        help="override any scene key, e.g. --set numerics.cfl=0.2 (repeatable; VALUE is TOML)")
+    parser.add_argument("--out", type=Path, default=None, help="keep the run's output here")
     args = parser.parse_args()
 
     raw = scene_module._thaw(scene_module.load(SCENE).raw)
@@ -42,10 +68,14 @@ def main() -> None:
         raw["settling"]["min_time"] = min(raw["settling"]["min_time"], args.settle_max)
     if args.mu_max is not None:
         raw["material"]["mu_max"] = args.mu_max
+    for assignment in args.set:
+        override(raw, assignment)
     scene = scene_module.from_dict(raw, source=str(SCENE))
     load = os.getloadavg()
-    with tempfile.TemporaryDirectory() as out:
+    with tempfile.TemporaryDirectory() as scratch:
+        out = args.out or Path(scratch)
         result = run_scene(scene, out, show_progress=False)
+        rate = steady_rate(out / "discharge.csv", start=0.2)
     meta = result.metadata
     print(json.dumps({
         "benchmark": "silo discharge",
@@ -62,6 +92,11 @@ def main() -> None:
         "dt_bound_counts": meta["dt_bound_counts"],
         "implicit_viscous_solves": meta["implicit_viscous_solves"],
         "removed_through_orifice": meta["removed_through_orifice"],
+        "steady_rate_kg_per_s_per_m": rate,
+        "steady_rate_window_s": [0.2, meta["time_reached_s"]],
+        "peak_speed_m_per_s": meta["peak_speed_m_per_s"],
+        "sound_speed_m_per_s": meta["sound_speed_m_per_s"],
+        "overrides": args.set,
         "threads": numba.get_num_threads(),
         "load_average_before": load,
     }, indent=2))
