@@ -58,7 +58,9 @@ class Study:
 
 
 STUDIES = {
-    "resolution": Study("l0", (0.004, 0.003, 0.002), "particle spacing l0 (m)"),
+    # 5, 2.5 and 1.25 mm fit the 150 mm silo and its 40 mm orifice exactly (whole lattice
+    # columns, symmetric about the axis); the default 2 mm cuts it as 38 mm (run.json says so).
+    "resolution": Study("l0", (0.005, 0.0025, 0.002, 0.00125), "particle spacing l0 (m)"),
     "kernel_radius": Study("re_over_l0", (2.1, 3.1, 4.0), "kernel radius re / l0"),
     "viscosity": Study("viscosity_treatment", ("explicit", "implicit"), "viscous term"),
     "cfl": Study("cfl", (0.2, 0.5, 1.0), "Courant number C (Eq. 21)"),
@@ -214,21 +216,23 @@ def _stats(metadata: dict) -> dict:
             "particle_steps_per_second": metadata.get("particle_steps_per_second_after_first"),
             "mean_neighbours": metadata.get("mean_neighbours_in_list"), "threads": metadata.get("threads"),
             "l0_m": numerics.get("l0"), "re_over_l0": numerics.get("re_over_l0"), "cfl": numerics.get("cfl"),
+            "orifice_width_m": particles.get("orifice_effective_width"),
             "viscosity_treatment": numerics.get("viscosity_treatment"),
             "time_reached_s": metadata.get("time_reached_s")}
 
 
 def run_case(case: Case, run_dir: str, grid, kernel_width: float, plan: obs.Plan,
-             window: tuple[float, float], threads: int | None = None) -> CaseOutcome:
+             window: tuple[float, float], threads: int | None = None, show_progress: bool = False) -> CaseOutcome:
     """Run one case into ``run_dir``, extract its observables (written to run_dir/observables)
-    and return the outcome. A refused scene or a stopped run is an outcome, not an exception."""
+    and return the outcome. A refused scene or a stopped run is an outcome, not an exception.
+    show_progress: the run's progress line on this process's stderr (a single local case)."""
     from wcmps.errors import SceneError
     from wcmps.simulate import run_scene
 
     threads = _limit_threads(threads)
     try:
         scene = _load_scene(case)
-        result = run_scene(scene, run_dir, show_progress=False, end_time=case.end_time)
+        result = run_scene(scene, run_dir, show_progress=show_progress, end_time=case.end_time)
     except SceneError as refusal:
         return CaseOutcome(case, "refused", str(refusal), run_dir, {"threads": threads})
     stats = _stats(result.metadata)
@@ -257,13 +261,15 @@ def _outcome_line(outcome: CaseOutcome) -> str:
 
 
 def run_local(jobs: list[tuple], workers: int, threads: int, progress: bool) -> list[CaseOutcome]:
-    """Each job (run_case's arguments) in a spawned process of a pool of ``workers``."""
+    """Each job (run_case's arguments) in a spawned process of a pool of ``workers``. A single
+    job shows its run's progress line (the worker shares this terminal); several would garble it."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     outcomes: dict[int, CaseOutcome] = {}
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(run_case, *job, threads): index for index, job in enumerate(jobs)}
+        single = progress and len(jobs) == 1
+        futures = {pool.submit(run_case, *job, threads, single): index for index, job in enumerate(jobs)}
         for future in as_completed(futures):
             outcomes[futures[future]] = future.result()
             _say(progress, _outcome_line(outcomes[futures[future]]))
@@ -440,7 +446,8 @@ def convergence(rows: list[dict], finest: int = 3) -> list[dict]:
              "l0_values_m": " ".join(f"{r['l0_m']:g}" for r in complete)} for column in columns]
 
 
-CASE_COLUMNS = ("case", "setting", "status", "message", "l0_m", "re_over_l0", "cfl", "viscosity_treatment",
+CASE_COLUMNS = ("case", "setting", "status", "message", "l0_m", "orifice_width_m", "re_over_l0", "cfl",
+                "viscosity_treatment",
                 "end_time_s", "time_reached_s", "wall_seconds", "steps", "particles", "fluid_particles",
                 "particle_steps_per_second", "mean_neighbours", "threads", "steady_rate_kg_per_s_per_m")
 METRIC_COLUMNS = ("case", "observable", "time_s", "level_m", "nrmse", "reading", "points")

@@ -159,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "from both codes by the same functions, score them with NRMSE (METHOD.md Eq. 22) and write "
                     "OUT/report/report.md and report.html. --study runs one case per setting, in parallel.",
         epilog="studies:\n"
-               "  resolution     l0 = 4, 3, 2 mm (or the --l0 values); adds the convergence order in l0\n"
+               "  resolution     l0 = 5, 2.5, 2, 1.25 mm (or the --l0 values); adds the convergence order in l0\n"
                "  kernel_radius  re / l0 = 2.1, 3.1, 4.0\n"
                "  viscosity      viscous term explicit / implicit (a case its dt bounds make too long is\n"
                "                 reported as refused, with the reason)\n"
