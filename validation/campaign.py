@@ -438,12 +438,26 @@ def summarise(scores: list[metrics.Score]) -> dict[str, float]:
 
 def convergence(rows: list[dict], finest: int = 3) -> list[dict]:
     """Apparent order p (error ~ l0^p) of each mean-NRMSE column from a log-log fit over the
-    ``finest`` smallest spacings among the complete cases."""
-    complete = sorted((row for row in rows if row["status"] == "complete"), key=lambda row: row["l0_m"])[:finest]
+    ``finest`` smallest spacings among the complete cases; and the observed order of the WC-MPS
+    steady rate itself (``metrics.observed_order``) over the three finest spacings that cut the
+    orifice as wide as the finest one does (a spacing that rounds the orifice differently changes
+    the rate by the width's 3/2 power, which is not a discretisation error)."""
+    complete = sorted((row for row in rows if row["status"] == "complete"), key=lambda row: row["l0_m"])
+    finest_rows = complete[:finest]
     columns = [key for key in (rows[0] if rows else {}) if key.startswith("nrmse_")]
-    return [{"observable": column, "order": metrics.convergence_order([r["l0_m"] for r in complete],
-                                                                      [r[column] for r in complete]),
-             "l0_values_m": " ".join(f"{r['l0_m']:g}" for r in complete)} for column in columns]
+    table = [{"observable": column, "order": metrics.convergence_order([r["l0_m"] for r in finest_rows],
+                                                                       [r[column] for r in finest_rows]),
+              "l0_values_m": " ".join(f"{r['l0_m']:g}" for r in finest_rows)} for column in columns]
+    if complete:
+        width = complete[0].get("orifice_width_m")
+        same = [r for r in complete if width is not None and r.get("orifice_width_m") is not None
+                and abs(r["orifice_width_m"] - width) < 1e-9][:3]
+        if len(same) == 3:
+            table.append({"observable": "steady_rate_self_convergence",
+                          "order": metrics.observed_order([r["l0_m"] for r in same],
+                                                          [r["steady_rate_kg_per_s_per_m"] for r in same]),
+                          "l0_values_m": " ".join(f"{r['l0_m']:g}" for r in same)})
+    return table
 
 
 CASE_COLUMNS = ("case", "setting", "status", "message", "l0_m", "orifice_width_m", "re_over_l0", "cfl",

@@ -118,3 +118,33 @@ def convergence_order(spacing: Sequence[float], error: Sequence[float]) -> float
         return float("nan")
     slope, _ = np.polyfit(np.log(spacing[usable]), np.log(error[usable]), 1)
     return float(slope)
+
+
+def observed_order(spacing: Sequence[float], value: Sequence[float]) -> float:
+    """Observed order of convergence p of a quantity Q computed at three spacings, from
+    Q(h) = Q0 + C h^p (Richardson extrapolation, as in Roache 1998, Verification and Validation in
+    Computational Science and Engineering): the root p of
+
+        (Q1 - Q2) / (Q2 - Q3) = (h1^p - h2^p) / (h2^p - h3^p),     h1 > h2 > h3,
+
+    which for a constant ratio r = h1/h2 = h2/h3 is p = log((Q1 - Q2)/(Q2 - Q3)) / log r. Unlike
+    an error against DEM, this measures how fast the solution itself settles with l0. NaN when
+    the differences change sign (not in the asymptotic range) or no p in (0.05, 10) fits."""
+    from scipy.optimize import brentq
+
+    order = np.argsort(np.asarray(spacing, float))[::-1]
+    h = np.asarray(spacing, float)[order]
+    q = np.asarray(value, float)[order]
+    if h.size != 3 or not (np.all(np.isfinite(q)) and h[0] > h[1] > h[2] > 0):
+        return float("nan")
+    ratio = (q[0] - q[1]) / (q[1] - q[2]) if q[1] != q[2] else math.inf
+    if not math.isfinite(ratio) or ratio <= 0:
+        return float("nan")
+
+    def mismatch(p: float) -> float:
+        return (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - ratio
+
+    low, high = 0.05, 10.0
+    if mismatch(low) * mismatch(high) > 0:
+        return float("nan")
+    return float(brentq(mismatch, low, high))

@@ -325,7 +325,9 @@ def blocks(folder: Path) -> list:
                     Paragraph("Apparent order p of NRMSE ~ l0^p from a least-squares fit in log-log over the finest "
                               f"spacings ({convergence[0]['l0_values_m']} m). The error against DEM includes the "
                               "model's own difference from DEM, which does not shrink with l0, so p tends to 0 as "
-                              "that difference dominates."),
+                              "that difference dominates. The row steady_rate_self_convergence is instead the "
+                              "observed order of the WC-MPS steady rate itself (Richardson, three spacings that "
+                              "cut the orifice equally wide): how fast the solution settles as l0 shrinks."),
                     Table(("observable", "order p"), [(row["observable"].removeprefix("nrmse_"),
                                                       _figure_number(row["order"], "{:.2f}")) for row in convergence])]
     return content

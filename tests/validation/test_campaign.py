@@ -347,3 +347,19 @@ def test_a_resolution_study_report_gives_the_convergence_order(tmp_path):
     assert "## Convergence in l0" in text and "| surface_mean | 2.00 |" in text
     assert "l0_1mm (l0 = 0.001) refused: the cfl bound" in text
     assert (tmp_path / "report" / "error_vs_time.png").is_file()
+
+
+def test_convergence_gives_the_steady_rate_order_over_equal_orifice_cuts():
+    """The steady rate made to approach 20 kg/s/m as l0^1.5: its observed order comes back as 1.5
+    from the three finest spacings that cut the orifice as wide as the finest does; the 2 mm case,
+    whose rounder orifice (38 mm) changes the rate for another reason, is left out of that fit."""
+    def row(l0, width, rate):
+        return {"status": "complete", "l0_m": l0, "orifice_width_m": width, "steady_rate_kg_per_s_per_m": rate,
+                "nrmse_steady_rate": abs(rate - 20.0) / 20.0}
+
+    rows = [row(l0, 0.04, 20.0 + 3.0e4 * l0 ** 1.5) for l0 in (0.005, 0.0025, 0.00125)]
+    rows.append(row(0.002, 0.038, 17.0))
+    table = {entry["observable"]: entry for entry in campaign.convergence(rows)}
+    assert table["steady_rate_self_convergence"]["order"] == pytest.approx(1.5, abs=1e-9)
+    assert table["steady_rate_self_convergence"]["l0_values_m"] == "0.00125 0.0025 0.005"
+    assert table["nrmse_steady_rate"]["l0_values_m"] == "0.00125 0.002 0.0025"

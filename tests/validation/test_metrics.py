@@ -65,3 +65,28 @@ def test_convergence_order_of_a_power_law():
     assert metrics.convergence_order(spacing, 7.0 * spacing ** 2) == pytest.approx(2.0, rel=1e-12)
     assert metrics.convergence_order(spacing, 0.5 * spacing ** 0.7) == pytest.approx(0.7, rel=1e-12)
     assert math.isnan(metrics.convergence_order([0.004], [0.1]))
+
+
+def test_observed_order_recovers_the_exponent_of_a_known_error_series():
+    """Q(h) = Q0 + C h^p sampled at three spacings gives back p, for a constant ratio (closed
+    form log((Q1-Q2)/(Q2-Q3))/log 2) and for unequal ratios (the root of the general equation)."""
+    from validation.metrics import observed_order
+
+    def q(h, p):
+        return 20.0 + 4.0e3 * h ** p
+
+    assert observed_order([0.005, 0.0025, 0.00125], [q(h, 1.5) for h in (0.005, 0.0025, 0.00125)]) == \
+        pytest.approx(1.5, abs=1e-9)
+    assert observed_order([0.005, 0.003, 0.002], [q(h, 0.8) for h in (0.005, 0.003, 0.002)]) == \
+        pytest.approx(0.8, abs=1e-9)
+    # order of the arguments does not matter
+    assert observed_order([0.002, 0.005, 0.003], [q(h, 0.8) for h in (0.002, 0.005, 0.003)]) == \
+        pytest.approx(0.8, abs=1e-9)
+
+
+def test_observed_order_is_nan_outside_the_asymptotic_range():
+    """Differences that change sign (oscillating results) have no order."""
+    from validation.metrics import observed_order
+
+    assert np.isnan(observed_order([0.005, 0.0025, 0.00125], [30.0, 25.0, 27.0]))
+    assert np.isnan(observed_order([0.005, 0.0025], [30.0, 25.0]))
