@@ -111,9 +111,10 @@ def _value_name(value: Any) -> str:
 
 
 def study_cases(study: str | None, scene: str | Path = DEFAULT_SCENE, end_time: float | None = None,
-                l0: Sequence[float] | None = None) -> list[Case]:
+                l0: Sequence[float] | None = None, values: Sequence[Any] | None = None) -> list[Case]:
     """The cases of a study (None: the single default case). ``l0`` (m) replaces the
-    resolution study's spacings, or sets the spacing of every case of the other studies."""
+    resolution study's spacings, or sets the spacing of every case of the other studies;
+    ``values`` replaces the study's settings (e.g. to leave out one already run)."""
     scene = str(scene)
     l0 = list(l0) if l0 else []
     if study is None:
@@ -124,13 +125,26 @@ def study_cases(study: str | None, scene: str | Path = DEFAULT_SCENE, end_time: 
     if study not in STUDIES:
         raise ValidationError(f"unknown study {study!r}; studies: {', '.join(STUDIES)}")
     definition = STUDIES[study]
-    values = tuple(l0) if (study == "resolution" and l0) else definition.values
+    if values:
+        values = tuple(_study_value(definition, value) for value in values)
+    else:
+        values = tuple(l0) if (study == "resolution" and l0) else definition.values
     if study != "resolution" and len(l0) > 1:
         raise ValidationError("--l0 takes one spacing outside --study resolution")
     base = (("l0", l0[0]),) if (l0 and study != "resolution") else ()
     return [Case(f"{definition.key}_{_value_name(value)}", scene, base + ((definition.key, value),), end_time,
                  f"{definition.key} = {value:g}" if isinstance(value, float) else f"{definition.key} = {value}")
             for value in values]
+
+
+def _study_value(definition: Study, value: Any) -> Any:
+    """A --values entry in the type of the study's own settings (numbers or names)."""
+    if isinstance(definition.values[0], str):
+        return str(value)
+    try:
+        return float(value)
+    except ValueError:
+        raise ValidationError(f"--values {value!r} is not a number ({definition.label})") from None
 
 
 def _load_scene(case: Case):
@@ -548,7 +562,10 @@ def campaign_cli(args) -> int:
         raise ValidationError("--l0 values must be > 0 (m)")
     if args.workers is not None and args.workers < 1:
         raise ValidationError("--workers must be at least 1")
-    cases = study_cases(args.study, args.scene, args.end_time, args.l0)
+    values = getattr(args, "values", None)
+    if values and not args.study:
+        raise ValidationError("--values needs --study")
+    cases = study_cases(args.study, args.scene, args.end_time, args.l0, values)
     result = run_campaign(cases, args.reference or DEFAULT_REFERENCE, args.out, study=args.study,
                           workers=args.workers, threads=args.threads, scheduler=args.scheduler,
                           band=args.band or obs.DEFAULT_BAND,

@@ -168,6 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
                "metrics.csv, cases.csv, data/); the report folder exists only when complete.")
     campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl"], default=None,
                           help="speed-accuracy study (default: the single default case)")
+    campaign.add_argument("--values", nargs="+", default=None, metavar="V",
+                          help="the settings of --study instead of its own, e.g. --study kernel_radius "
+                               "--values 2.1 4.0")
     campaign.add_argument("--scene", type=Path, default=None, metavar="SCENE.toml",
                           help="scene to run (default validation/cases/silo/scene.toml)")
     campaign.add_argument("--out", type=Path, default=Path("results/campaign"), metavar="DIR",

@@ -272,7 +272,7 @@ def test_a_report_that_fails_midway_leaves_nothing_looking_complete(tiny_scene, 
 
 def test_study_cases():
     cases = campaign.study_cases("resolution", "scene.toml", 0.5)
-    assert [c.overrides for c in cases] == [{"l0": 0.004}, {"l0": 0.003}, {"l0": 0.002}]
+    assert [c.overrides for c in cases] == [{"l0": 0.005}, {"l0": 0.0025}, {"l0": 0.002}, {"l0": 0.00125}]
     assert {c.end_time for c in cases} == {0.5}
     assert [c.overrides for c in campaign.study_cases("resolution", "s", None, [0.006, 0.005])] == [
         {"l0": 0.006}, {"l0": 0.005}]
@@ -363,3 +363,12 @@ def test_convergence_gives_the_steady_rate_order_over_equal_orifice_cuts():
     assert table["steady_rate_self_convergence"]["order"] == pytest.approx(1.5, abs=1e-9)
     assert table["steady_rate_self_convergence"]["l0_values_m"] == "0.00125 0.0025 0.005"
     assert table["nrmse_steady_rate"]["l0_values_m"] == "0.00125 0.002 0.0025"
+
+
+def test_study_values_replace_the_study_settings():
+    assert [c.overrides["re_over_l0"] for c in campaign.study_cases("kernel_radius", "s", values=["2.1", "4"])] == \
+        [2.1, 4.0]
+    assert [c.overrides["viscosity_treatment"] for c in campaign.study_cases("viscosity", "s", values=["implicit"])] \
+        == ["implicit"]
+    with pytest.raises(ValidationError, match="not a number"):
+        campaign.study_cases("cfl", "s", values=["fast"])
