@@ -166,7 +166,6 @@ def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end
 
 
 def _metadata(scene, info, c, state, wall, status, message, end_time) -> dict:
-    nl = state.neighbour_list
     first_step = state.first_step_seconds or 0.0
     loop_seconds = wall - first_step  # includes output writing and callbacks
     return {
@@ -187,7 +186,10 @@ def _metadata(scene, info, c, state, wall, status, message, end_time) -> dict:
         "neighbour_list_overruns": state.neighbour_list_overruns,
         "wall_collisions": state.wall_collisions,
         "implicit_viscous_solves": state.implicit_solves.as_dict() if c.implicit_viscosity else None,
-        "mean_neighbours_in_list": nl.mean_neighbours if nl is not None else None,
+        # averaged over every build: the list itself is dropped when particles leave, so the
+        # last one may be gone at the end of a run
+        "mean_neighbours_in_list": (state.neighbour_entries_built / state.neighbour_rows_built
+                                    if state.neighbour_rows_built else None),
         "particles": asdict(info) | {"total": info.total},
         "particles_now": state.particles.count,
         "removed_through_orifice": state.removed_count,

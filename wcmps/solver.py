@@ -95,6 +95,8 @@ class State:
     step: int = 0
     neighbour_list: neighbours.NeighbourList | None = None
     neighbour_builds: int = 0
+    neighbour_entries_built: int = 0  # list entries summed over builds (mean list length for run.json)
+    neighbour_rows_built: int = 0  # particles summed over builds
     last_dt: float = 0.0
     last_bound: str = ""
     bound_counts: dict[str, int] = field(default_factory=dict)
@@ -192,6 +194,8 @@ def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float |
     nl = neighbours.build(p.position, c.re + c.skin)
     state.neighbour_list = nl
     state.neighbour_builds += 1
+    state.neighbour_entries_built += int(nl.offsets[-1])
+    state.neighbour_rows_built += p.count
     state.displacement_since_build = 0.0
     return nl
 

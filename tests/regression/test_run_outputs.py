@@ -66,6 +66,10 @@ def test_run_json_records_the_run(draining_run):
     assert sum(meta["dt_bound_counts"].values()) == meta["steps"]
     assert meta["neighbour_list_overruns"] == 0
     assert meta["particles"]["plug"] > 0
+    # Mean Verlet-list length over the builds (the last list is dropped when particles leave):
+    # the list radius re + skin = 3.4 l0 holds at most pi 3.4^2 - 1 ~ 35 lattice neighbours in the
+    # bulk; walls (ghost rows included) keep it near that, the free surface lowers it.
+    assert 15.0 < meta["mean_neighbours_in_list"] < 36.5
     for key in ("wcmps_version", "wall_seconds", "lattice", "numerics", "threads"):
         assert key in meta
 
