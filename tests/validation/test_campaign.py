@@ -168,7 +168,8 @@ def test_the_run_table_comes_from_run_json(local_campaign):
 def test_the_same_campaign_on_a_dask_cluster(local_campaign, tiny_scene, self_reference, tmp_path):
     """One task per case on a LocalCluster (separate worker process); the results gathered
     into the report are those of the local run."""
-    distributed = pytest.importorskip("distributed")
+    import distributed  # a test dependency (pyproject [test]): missing it is a failure, not a skip
+
     local, _ = local_campaign
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         address = cluster.scheduler_address
@@ -182,7 +183,6 @@ def test_the_same_campaign_on_a_dask_cluster(local_campaign, tiny_scene, self_re
 
 
 def test_an_unreachable_scheduler_is_one_line(tiny_scene, self_reference, tmp_path):
-    pytest.importorskip("distributed")
     with pytest.raises(ValidationError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
         campaign.run_dask([], "tcp://127.0.0.1:9", 1, progress=False, connect_timeout="1s")
 
