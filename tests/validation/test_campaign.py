@@ -168,7 +168,7 @@ def test_the_run_table_comes_from_run_json(local_campaign):
 def test_the_same_campaign_on_a_dask_cluster(local_campaign, tiny_scene, self_reference, tmp_path):
     """One task per case on a LocalCluster (separate worker process); the results gathered
     into the report are those of the local run."""
-    import distributed  # a test dependency (pyproject [test]): missing it is a failure, not a skip
+    import distributed  # a test dependency (pyproject [test]): missing it must fail this test
 
     local, _ = local_campaign
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:

@@ -288,7 +288,7 @@ def test_the_stored_dem_reference_reads_as_the_silo_it_models():
     depth inside, within 3 %."""
     from validation.campaign import DEFAULT_REFERENCE
 
-    # the reference is committed with the code: its absence is a failure, not a skip
+    # the reference is committed with the code: its absence must fail this test
     reference = obs.load_reference(DEFAULT_REFERENCE)
     assert [round(t, 6) for t in reference.times][:1] == [0.0] and reference.times[-1] >= 0.7
     settled = obs.settled_bulk_density(reference.fields[0])
