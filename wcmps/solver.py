@@ -223,13 +223,15 @@ def max_speed(p: Particles) -> float:
 
 # ------------------------------------------------------------------ the step
 
-def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool) -> None:
-    """Section 5 / step 1 of section 7: strain rate, mechanical pressure, effective viscosity."""
+def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool,
+                     is_fluid: np.ndarray) -> None:
+    """Section 5 / step 1 of section 7: strain rate, mechanical pressure, effective viscosity.
+    is_fluid: the step's fluid mask (N,), computed once per step."""
     p = state.particles
     start, stop = p.first_fluid, p.count
     if with_strain_rate or c.needs_strain_rate:
         tensor = np.empty((p.count, 3))
-        operators.strain_rate(p.position, p.velocity, p.kind == FLUID, p.wall_frame, c.no_slip_beta_max,
+        operators.strain_rate(p.position, p.velocity, is_fluid, p.wall_frame, c.no_slip_beta_max,
                               nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, start, stop, tensor, p.strain_rate)
     mech = np.zeros(p.count)
     if c.needs_mech_pressure:
@@ -254,14 +256,14 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     if state.step == 0 or state.last_dt == 0.0:
         # First step: the viscosity (hence the viscous bound) is not known yet.
         nl = ensure_neighbours(state, c, c.cfl * c.l0 / c.c0)
-        update_viscosity(state, c, nl, with_strain_rate)
+        update_viscosity(state, c, nl, with_strain_rate, is_fluid)
         dt, bound = choose_dt(state, c, next_event)
     else:
         speed = max_speed(p)
         state.peak_speed = max(state.peak_speed, speed)
         dt, bound = choose_dt(state, c, next_event, speed)
         nl = ensure_neighbours(state, c, dt, speed)
-        update_viscosity(state, c, nl, with_strain_rate)
+        update_viscosity(state, c, nl, with_strain_rate, is_fluid)
         dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
 
     force = np.zeros((p.count, 2))
