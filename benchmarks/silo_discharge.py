@@ -20,9 +20,9 @@ import tomllib
 from pathlib import Path
 
 import numba
-import numpy as np
 
 from wcmps import scene as scene_module
+from validation import observables
 from wcmps.simulate import run_scene
 
 SCENE = Path(__file__).resolve().parents[1] / "validation" / "cases" / "silo" / "scene.toml"
@@ -38,14 +38,14 @@ def override(raw: dict, assignment: str) -> None:
     target[key] = tomllib.loads(f"v = {text.strip()}")["v"]
 
 
-def steady_rate(discharge_csv: Path, start: float) -> float | None:
-    """Least-squares slope of the discharged mass after ``start`` s (kg/s per m), or None if the
-    run ended before twice that."""
-    data = np.genfromtxt(discharge_csv, delimiter=",", names=True)
-    late = data["time_s"] >= start
-    if data["time_s"][-1] < 2 * start or late.sum() < 3:
+def measured_rate(discharge_csv: Path) -> float | None:
+    """The validation layer's steady rate (kg/s per m) over [0.2 s, end], or None for a run
+    shorter than 0.4 s."""
+    discharge = observables.read_particle_discharge(discharge_csv)
+    if discharge.time[-1] < 2 * observables.STEADY_START:
         return None
-    return float(np.polyfit(data["time_s"][late], data["discharged_mass_kg_per_m"][late], 1)[0])
+    window = observables.steady_window(float(discharge.time[-1]))
+    return observables.steady_rate(discharge, window).rate
 
 
 def main() -> None:
@@ -75,7 +75,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         out = args.out or Path(scratch)
         result = run_scene(scene, out, show_progress=False)
-        rate = steady_rate(out / "discharge.csv", start=0.2)
+        rate = measured_rate(out / "discharge.csv")
     meta = result.metadata
     print(json.dumps({
         "benchmark": "silo discharge",

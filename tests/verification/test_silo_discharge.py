@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from validation import observables
 from wcmps import scene as scene_module
 from wcmps.simulate import run_scene
 
@@ -39,9 +40,10 @@ def coarse_run(tmp_path_factory):
 
 
 def mean_rate(log, start: float, stop: float) -> float:
-    """Least-squares slope of the discharged mass over [start, stop] s, kg/s per m of depth."""
-    window = (log["time_s"] >= start) & (log["time_s"] <= stop)
-    return float(np.polyfit(log["time_s"][window], log["discharged_mass_kg_per_m"][window], 1)[0])
+    """Least-squares rate of discharge over [start, stop] s, kg/s per m of depth, by the
+    validation layer's own fit (``validation.observables.steady_rate``)."""
+    discharge = observables.Discharge(log["time_s"], log["mass_inside_kg_per_m"], log["discharged_mass_kg_per_m"])
+    return observables.steady_rate(discharge, (start, stop)).rate
 
 
 @pytest.mark.slow
