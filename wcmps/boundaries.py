@@ -78,3 +78,215 @@ def cross_walls(before: np.ndarray, position: np.ndarray, velocity: np.ndarray,
         velocity[into_wall, k] = 0.0
         corrections += int(hit.size)
     return corrections, through
+
+
+# ------------------------------------------------------------------ wall conditions
+#
+# A fluid particle i sees a boundary neighbour j (wall or ghost row behind a solid face) in the
+# viscous term (Eqs. 17-18) and the strain rate (Eq. 15) through a velocity difference u_j - u_i,
+# set by j's wall condition (beta: the Morris et al. 1997 extrapolation factor, so that a
+# velocity component that must vanish does so at the face itself):
+#   no_slip    normal -beta u_i,n   tangential -beta u_i,t   (the paper's walls; both components 0 at
+#                                                           the face, as before)
+#   free_slip  normal 0             tangential 0
+#   coulomb    normal 0             tangential -beta s_i u_i,t, s_i in [0, 1] from ``coulomb_stick``
+# A free-slip or Coulomb wall is a frictional contact: it pushes on the material only through its
+# pressure (Eq. 9 of the wall rows, which keeps the material out, METHOD.md section 6) and, for
+# coulomb, pulls along the face with at most tan(delta_w) times that push. It has no viscous grip
+# on the normal velocity: with one, a viscous layer hangs on the wall by its normal velocity
+# (measured: a 20 mm block at 1e3 Pa s carried 60 % of its weight that way, so its pressure, and
+# with it any friction built on the pressure, was 40 % of its weight). The tangential wall
+# coupling is a drag coefficient times the no-slip one and only enters the diagonal of the
+# implicit viscous system, which stays symmetric positive definite.
+
+from numba import njit, prange  # noqa: E402
+
+from .kernel import weight  # noqa: E402
+
+NO_SLIP, FREE_SLIP, COULOMB = 0, 1, 2
+CONDITION_CODES = {"no_slip": NO_SLIP, "free_slip": FREE_SLIP, "coulomb": COULOMB}
+
+
+@njit(inline="always", cache=True)
+def no_slip_factor(position, i, j, wall_frame, beta_max):
+    """Morris, Fox & Zhu (1997) no-slip extrapolation for the pair of fluid particle i and
+    boundary particle j: j takes the velocity -(d_j / d_i) u_i, with d_j its depth behind its
+    face and d_i the distance of i in front of it, so the velocity difference of the pair is
+    -beta u_i with beta = min(beta_max, 1 + d_j / d_i). The velocity then passes through zero at
+    the face itself, not somewhere inside the wall rows. beta_max <= 1 gives zero-velocity walls
+    (beta = 1). Dimensionless."""
+    if beta_max <= 1.0:
+        return 1.0
+    axis = int(wall_frame[j, 0])
+    face = wall_frame[j, 1]
+    outward = wall_frame[j, 2]
+    depth = outward * (position[j, axis] - face)
+    front = -outward * (position[i, axis] - face)
+    if front <= 0.0:
+        return beta_max
+    return min(beta_max, 1.0 + max(depth, 0.0) / front)
+
+
+@njit(inline="always", cache=True)
+def wall_factors(position, i, j, wall_frame, stick, beta_max):
+    """(f_x, f_y): the velocity difference of fluid particle i and boundary neighbour j is
+    u_j - u_i = -(f_x u_i,x, f_y u_i,y) (see the comment above): beta along j's face normal,
+    beta times the tangential factor of j's condition along its face. Dimensionless.
+    stick: (N, 2), the Coulomb factor of particle i per velocity component."""
+    beta = no_slip_factor(position, i, j, wall_frame, beta_max)
+    axis = int(wall_frame[j, 0])
+    condition = int(wall_frame[j, 3])
+    tangent = 1 - axis
+    if condition == NO_SLIP:
+        normal = beta
+        tangential = beta
+    elif condition == FREE_SLIP:
+        normal = 0.0
+        tangential = 0.0
+    else:
+        normal = 0.0
+        tangential = beta * stick[i, tangent]
+    if axis == 0:
+        return normal, tangential
+    return tangential, normal
+
+
+def wall_coupling_sum(l0: float, re: float, rows: int) -> float:
+    """Z = sum over one column of boundary lattice points (depths (k + 1/2) l0 behind a straight
+    face, k < rows) of sum_i W(r_ij, re) over the fluid lattice points i in front of the face.
+
+    Then a_i = sum_{j boundary} W_ij / (l0 Z) (1/m) is the share of wall length per unit volume
+    that fluid particle i stands for: on the lattice sum_i l0^2 a_i equals the wall's length, so
+    a force per volume tan(delta) sigma_n a_i on each particle adds up to the Coulomb force
+    tan(delta) * integral of sigma_n along the wall. Dimensionless."""
+    reach = int(np.ceil(re / l0)) + 1
+    xs = np.arange(-reach, reach + 1) * l0
+    ys = (np.arange(0, reach + 1) + 0.5) * l0
+    grid_x, grid_y = np.meshgrid(xs, ys)
+    total = 0.0
+    for k in range(rows):
+        r = np.hypot(grid_x, grid_y + (k + 0.5) * l0)
+        total += float(np.where(r < re, (1.0 - r / re) ** 3, 0.0).sum())
+    return total
+
+
+@njit(parallel=True, cache=True)
+def coulomb_stick(position, velocity, viscosity, pressure, is_fluid, wall_frame, beta_max, offsets, neighbours,
+                  re, scale, area_norm, start, stop, stick):
+    """Coulomb wall friction as a cap on the no-slip wall traction, per fluid particle and
+    velocity component (fills stick (N, 2) for start <= i < stop; 1 elsewhere is the caller's).
+
+    For the Coulomb-wall neighbours j of i whose face is tangent to component t:
+        no-slip drag      D_i,t = scale mu_i sum_j beta_ij W_ij / 2   (Pa s / m^2; the wall part
+                          of Eq. 18 with mu_j = mu_i; scale = 4d/(lambda n0))
+        normal force      N_i,t = P_face,i a_i,t  (N/m^3): the wall's push on i, which is its
+                          pressure (a Coulomb wall has no viscous grip on the normal velocity, see
+                          above). P_face,i = P_i + (x_face - x_i) dp/dx_n: the material pressure
+                          smoothed over the fluid neighbours f as Eq. 16, P_i = (p_i + sum_f p_f W_if)
+                          / (1 + sum_f W_if), carried to the face along its normal with the one-sided
+                          derivative sum_f (p_f - p_i) x_n,if W_if / r^2 / sum_f x_n,if^2 W_if / r^2
+                          (a particle stands up to re in front of the face, where the pressure is
+                          lower by the gradient over that distance: 13 % under a 10-row block,
+                          measured without it). The wall rows' own Eq. 9 pressure is not used:
+                          half their neighbours are the boundary's fixed lattice, so they read low
+                          (36 Pa under a 20 mm block whose weight is 170 Pa, measured).
+        wall share        a_i,t = sum_j W_ij * area_norm               (1/m; ``wall_coupling_sum``)
+        friction cap      F_i,t = tan(delta_w) N_i,t                      (N/m^3)
+    The no-slip traction with the particle's present tangential speed is D |u_i,t|; if it
+    exceeds the cap the wall slides and the drag is scaled by s = F / (D |u_i,t|), else s = 1
+    (stick). The drag is lagged (this step's speed, the solve's new one): the scheme of implicit
+    Coulomb friction, which can slow a particle to rest but never reverse it.
+    area_norm = 1 / (l0 Z) (1/m)."""
+    for i in prange(start, stop):
+        drag_x = 0.0
+        drag_y = 0.0
+        weight_x = 0.0
+        weight_y = 0.0
+        friction_x = 0.0
+        friction_y = 0.0
+        material_pressure = pressure[i]
+        material_weight = 1.0
+        slope_x = 0.0  # sums of the one-sided pressure derivatives along x and y
+        slope_y = 0.0
+        moment_x = 0.0
+        moment_y = 0.0
+        front_bed = 0.0  # signed step from i to the bed's (or lid's) face along y, and to a side face along x, m
+        front_side = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            w = weight(np.sqrt(dx * dx + dy * dy), re)
+            if w <= 0.0:
+                continue
+            if is_fluid[j]:
+                material_pressure += pressure[j] * w
+                material_weight += w
+                f = w / (dx * dx + dy * dy)
+                slope_x += (pressure[j] - pressure[i]) * dx * f
+                moment_x += dx * dx * f
+                slope_y += (pressure[j] - pressure[i]) * dy * f
+                moment_y += dy * dy * f
+                continue
+            if int(wall_frame[j, 3]) != COULOMB:
+                continue
+            beta = no_slip_factor(position, i, j, wall_frame, beta_max)
+            if int(wall_frame[j, 0]) == 1:  # bed or lid: tangent along x
+                drag_x += 0.5 * beta * w
+                weight_x += w
+                friction_x += wall_frame[j, 4] * w
+                front_bed = wall_frame[j, 1] - position[i, 1]  # signed: the step to the face along y
+            else:  # side wall: tangent along y
+                drag_y += 0.5 * beta * w
+                weight_y += w
+                friction_y += wall_frame[j, 4] * w
+                front_side = wall_frame[j, 1] - position[i, 0]  # signed: the step to the face along x
+        smoothed = material_pressure / material_weight
+        # extrapolated to the face along its normal with the material's one-sided derivative
+        d_y = slope_y / moment_y if moment_y > 0.0 else 0.0
+        d_x = slope_x / moment_x if moment_x > 0.0 else 0.0
+        pressure_bed = max(smoothed + d_y * front_bed, 0.0)
+        pressure_side = max(smoothed + d_x * front_side, 0.0)
+        drag_bed = scale * viscosity[i] * drag_x
+        drag_side = scale * viscosity[i] * drag_y
+        stick[i, 0] = _stick(drag_bed, velocity[i, 0], weight_x, friction_x, pressure_bed * weight_x * area_norm)
+        stick[i, 1] = _stick(drag_side, velocity[i, 1], weight_y, friction_y, pressure_side * weight_y * area_norm)
+
+
+@njit(inline="always", cache=True)
+def _stick(drag, speed, weight_sum, friction_sum, normal_force):
+    """s = min(1, F / (D |u|)) of ``coulomb_stick``, F = tan(delta) N from its weighted sums."""
+    if weight_sum <= 0.0:
+        return 1.0
+    cap = (friction_sum / weight_sum) * normal_force
+    demand = drag * abs(speed)
+    if demand <= cap:
+        return 1.0
+    return max(cap, 0.0) / demand
+
+
+@njit(parallel=True, cache=True)
+def front_back_friction(position, velocity, mech_pressure, coefficient, dt, start, stop):
+    """Coulomb friction of the front and back walls of a quasi-2-D cell of depth T, averaged over
+    the depth: a force per volume -(2 tan(delta) sigma_n / T) u / |u| with sigma_n = p_mech (the
+    continuum's stress is isotropic but for its in-plane deviatoric part, so the out-of-plane
+    normal stress on the front and back walls is the pressure; Eq. 16 smoothing, clipped at 0).
+
+    Applied as a split step at the end of the time step, to the velocity that all other forces
+    (gravity, viscosity, pressure) have made: |u| <- max(0, |u| - dt b_i), b_i = coefficient
+    p_mech,i, coefficient = 2 tan(delta) / (rho0 T) (m^2/kg). This is the exact Coulomb update:
+    it stops a particle whose speed the friction can take away within the step and never
+    reverses one. (The form u / (1 + dt b / |u|) leaves a creep speed of about dt a^2 / (b - a)
+    under a driving acceleration a < b.) The position moves with the velocity change, as in
+    the corrector (r += dt du). velocity, position: (N, 2); mech_pressure: (N,) Pa."""
+    for i in prange(start, stop):
+        ux = velocity[i, 0]
+        uy = velocity[i, 1]
+        speed = np.sqrt(ux * ux + uy * uy)
+        if speed <= 0.0:
+            continue
+        factor = max(0.0, 1.0 - dt * coefficient * mech_pressure[i] / speed)
+        velocity[i, 0] = factor * ux
+        velocity[i, 1] = factor * uy
+        position[i, 0] += dt * (factor - 1.0) * ux
+        position[i, 1] += dt * (factor - 1.0) * uy

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .boundaries import CONDITION_CODES
 from .particles import FLUID, GHOST, WALL, Particles, make
 from .scene import Scene
 
@@ -120,18 +121,22 @@ def _distance_to_box(points: np.ndarray, width: float, height: float) -> np.ndar
 
 
 def wall_frames(points: np.ndarray, scene: Scene) -> np.ndarray:
-    """For boundary points (M, 2): the solid face each lies deepest behind, as rows
-    (axis, face coordinate, outward sign); see Particles.wall_frame."""
+    """For boundary points (M, 2): the solid face each lies deepest behind and that wall's
+    condition, as rows (axis, face coordinate, outward sign, condition code, tan(delta_w));
+    see Particles.wall_frame and wcmps.boundaries.CONDITION_CODES."""
+
     g = scene.geometry
     x, y = points[:, 0], points[:, 1]
     candidates = {"left": (0, 0.0, -1.0, -x), "right": (0, g.width, 1.0, x - g.width),
                   "bottom": (1, 0.0, -1.0, -y), "top": (1, g.height, 1.0, y - g.height)}
-    frames = np.zeros((points.shape[0], 3))
+    frames = np.zeros((points.shape[0], 5))
     best = np.full(points.shape[0], -np.inf)
     for side in g.walls:
         axis, face, outward, depth = candidates[side]
+        condition = g.condition(side)
         deeper = depth > best
-        frames[deeper] = (axis, face, outward)
+        frames[deeper] = (axis, face, outward, CONDITION_CODES[condition.condition],
+                          np.tan(condition.friction_angle))
         best = np.where(deeper, depth, best)
     return frames
 
@@ -179,7 +184,7 @@ def build(scene: Scene) -> tuple[Particles, GeometryInfo]:
     kind = np.concatenate([kind, np.full(material.shape[0], FLUID, np.int8)])
     ghost_wall = np.concatenate([ghost_wall, np.full(material.shape[0], -1, np.int64)])
     plug = np.concatenate([plug, np.zeros(material.shape[0], dtype=bool)])
-    frames = np.concatenate([wall_frames(boundary, scene), np.zeros((material.shape[0], 3))])
+    frames = np.concatenate([wall_frames(boundary, scene), np.zeros((material.shape[0], 5))])
     particles = make(position, kind, ghost_wall, plug, frames)
 
     info = GeometryInfo(

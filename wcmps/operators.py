@@ -16,27 +16,8 @@ import math
 
 from numba import njit, prange
 
+from .boundaries import no_slip_factor, wall_factors  # noqa: F401  (no_slip_factor: re-exported)
 from .kernel import weight
-
-
-@njit(inline="always", cache=True)
-def no_slip_factor(position, i, j, wall_frame, beta_max):
-    """Morris, Fox & Zhu (1997) no-slip extrapolation for the pair of fluid particle i and
-    boundary particle j: j takes the velocity -(d_j / d_i) u_i, with d_j its depth behind its
-    face and d_i the distance of i in front of it, so the velocity difference of the pair is
-    -beta u_i with beta = min(beta_max, 1 + d_j / d_i). The velocity then passes through zero at
-    the face itself, not somewhere inside the wall rows. beta_max <= 1 gives zero-velocity walls
-    (beta = 1). Dimensionless."""
-    if beta_max <= 1.0:
-        return 1.0
-    axis = int(wall_frame[j, 0])
-    face = wall_frame[j, 1]
-    outward = wall_frame[j, 2]
-    depth = outward * (position[j, axis] - face)
-    front = -outward * (position[i, axis] - face)
-    if front <= 0.0:
-        return beta_max
-    return min(beta_max, 1.0 + max(depth, 0.0) / front)
 
 
 @njit(parallel=True, cache=True)
@@ -144,13 +125,14 @@ def laplacian(position, phi, offsets, neighbours, re, n0, laplacian_lambda, dime
 
 
 @njit(parallel=True, cache=True)
-def strain_rate(position, velocity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, n0, dimension,
+def strain_rate(position, velocity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, n0, dimension,
                 start, stop, tensor, magnitude):
     """Eq. 15 strain-rate tensor and its magnitude ||E|| = sqrt(E:E/2) (Eq. 11).
 
     tensor: (N, 3) with columns E_xx, E_yy, E_xy (1/s); magnitude: (N,) (1/s).
     The velocity differences u_j - u_i are used (the paper prints u_j); for a boundary
-    neighbour j the difference is -beta u_i (``no_slip_factor``).
+    neighbour j the difference is -(f_x u_i,x, f_y u_i,y) under j's wall condition
+    (``wcmps.boundaries.wall_factors``; stick (N, 2) the Coulomb factors).
     """
     for i in prange(start, stop):
         exx = 0.0
@@ -167,9 +149,9 @@ def strain_rate(position, velocity, is_fluid, wall_frame, beta_max, offsets, nei
                     du = velocity[j, 0] - velocity[i, 0]
                     dv = velocity[j, 1] - velocity[i, 1]
                 else:
-                    beta = no_slip_factor(position, i, j, wall_frame, beta_max)
-                    du = -beta * velocity[i, 0]
-                    dv = -beta * velocity[i, 1]
+                    fx, fy = wall_factors(position, i, j, wall_frame, stick, beta_max)
+                    du = -fx * velocity[i, 0]
+                    dv = -fy * velocity[i, 1]
                 f = w / r2
                 exx += du * dx * f
                 eyy += dv * dy * f
@@ -202,14 +184,15 @@ def mech_pressure(position, pressure, offsets, neighbours, re, start, stop, out)
 
 
 @njit(parallel=True, cache=True)
-def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, n0,
+def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, n0,
                   laplacian_lambda, dimension, start, stop, out):
     """Eqs. 17-18: <div tau>_i = 4d/(lambda n0) sum_j mu_i mu_j/(mu_i + mu_j) (u_j - u_i) W_ij.
 
     Force per volume, N/m^3; out: (N, 2). For a boundary neighbour j (no slip) the pair
     viscosity is mu_i, i.e. mu_j = mu_i: the wall takes the viscosity of the material sliding on
-    it, since it has no rheology of its own; and the velocity difference is -beta u_i
-    (``no_slip_factor``: Morris et al. 1997).
+    it, since it has no rheology of its own; and the velocity difference is
+    -(f_x u_i,x, f_y u_i,y) under j's wall condition (``wcmps.boundaries.wall_factors``: Morris
+    et al. 1997 extrapolation, tangential part by the condition; stick (N, 2) the Coulomb factors).
     """
     scale = 4.0 * dimension / (laplacian_lambda * n0)
     for i in prange(start, stop):
@@ -230,8 +213,9 @@ def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, beta_max,
                         fx += pair * (velocity[j, 0] - velocity[i, 0])
                         fy += pair * (velocity[j, 1] - velocity[i, 1])
                 else:
-                    pair = 0.5 * mu_i * w * no_slip_factor(position, i, j, wall_frame, beta_max)
-                    fx -= pair * velocity[i, 0]
-                    fy -= pair * velocity[i, 1]
+                    factor_x, factor_y = wall_factors(position, i, j, wall_frame, stick, beta_max)
+                    pair = 0.5 * mu_i * w
+                    fx -= pair * factor_x * velocity[i, 0]
+                    fy -= pair * factor_y * velocity[i, 1]
         out[i, 0] = scale * fx
         out[i, 1] = scale * fy

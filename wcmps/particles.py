@@ -22,12 +22,15 @@ class Particles:
     """All particles of a run. N = number of particles; shapes given per field.
 
     position (N, 2) m; velocity (N, 2) m/s; pressure (N,) Pa; number_density (N,) (Eq. 2);
-    viscosity (N,) Pa s; strain_rate (N,) 1/s (||E||, Eq. 11); kind (N,) int8 (FLUID, WALL, GHOST);
+    viscosity (N,) Pa s; strain_rate (N,) 1/s (||E||, Eq. 11); strain_tensor (N, 3) 1/s (E_xx, E_yy,
+    E_xy of Eq. 15, from the last step that computed it); kind (N,) int8 (FLUID, WALL, GHOST);
     id (N,) int64, unique and stable for the whole run; ghost_wall (N,) int64: for a ghost the index
     of the wall particle its pressure is extrapolated from, -1 otherwise; plug (N,) bool: boundary
-    particles closing the orifice until it opens; wall_frame (N, 3): for a boundary particle the
-    face it lies behind, as (axis 0 = x or 1 = y, face coordinate in m, outward sign +-1), zeros
-    for fluid (used by the no-slip velocity extrapolation, ``wcmps.operators.no_slip_factor``).
+    particles closing the orifice until it opens; wall_frame (N, 5): for a boundary particle the
+    face it lies behind, as (axis 0 = x or 1 = y, face coordinate in m, outward sign +-1), and
+    that wall's tangential condition (code of ``wcmps.boundaries.CONDITION_CODES``: 0 no_slip,
+    1 free_slip, 2 coulomb) and friction coefficient tan(delta_w); zeros for fluid (used by the
+    wall velocity of ``wcmps.boundaries.wall_factors``).
     """
 
     position: np.ndarray
@@ -36,6 +39,7 @@ class Particles:
     number_density: np.ndarray
     viscosity: np.ndarray
     strain_rate: np.ndarray
+    strain_tensor: np.ndarray
     kind: np.ndarray
     id: np.ndarray
     ghost_wall: np.ndarray
@@ -73,11 +77,12 @@ def make(position: np.ndarray, kind: np.ndarray, ghost_wall: np.ndarray, plug: n
         number_density=np.zeros(n),
         viscosity=np.zeros(n),
         strain_rate=np.zeros(n),
+        strain_tensor=np.zeros((n, 3)),
         kind=np.asarray(kind, dtype=np.int8),
         id=np.arange(n, dtype=np.int64),
         ghost_wall=np.asarray(ghost_wall, dtype=np.int64),
         plug=np.asarray(plug, dtype=bool),
-        wall_frame=np.zeros((n, 3)) if wall_frame is None else np.ascontiguousarray(wall_frame, dtype=np.float64),
+        wall_frame=np.zeros((n, 5)) if wall_frame is None else np.ascontiguousarray(wall_frame, dtype=np.float64),
     )
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
@@ -51,6 +51,24 @@ ORIFICE_SCHEMA = {
                      doc="the gap is closed by a plug of wall particles until this time"),
     "removal_distance": Key("float_or_auto", default="auto", low=0.0, low_open=True, unit="m",
                             doc="particles this far outside the wall are removed; auto = re + 2 l0"),
+}
+
+WALL_CONDITIONS = ("no_slip", "free_slip", "coulomb")
+
+WALL_CONDITION_SCHEMA = {
+    "condition": Key("str", choices=WALL_CONDITIONS,
+                     doc="tangential condition: no_slip (velocity 0 at the face), free_slip (no shear "
+                         "traction) or coulomb (no slip until the shear traction reaches "
+                         "tan(friction_angle) times the wall's normal stress, then sliding at that traction)"),
+    "friction_angle": Key("float", default=None, low=0.0, high=1.5, unit="rad",
+                          doc="wall friction angle delta_w (coulomb only)"),
+}
+
+FRONT_BACK_SCHEMA = {
+    "depth": Key("float", low=0.0, low_open=True, unit="m",
+                 doc="distance T between the front and back walls of the quasi-2-D cell"),
+    "friction_angle": Key("float", low=0.0, high=1.5, unit="rad",
+                          doc="friction angle of the material on the front and back walls"),
 }
 
 SETTLING_SCHEMA = {
@@ -121,11 +139,37 @@ class Orifice:
 
 
 @dataclass(frozen=True)
+class WallCondition:
+    """The tangential condition of one solid wall: ``condition`` in WALL_CONDITIONS and, for
+    coulomb, the friction angle delta_w (rad; 0 for the others)."""
+
+    condition: str
+    friction_angle: float = 0.0
+
+
+@dataclass(frozen=True)
+class FrontBackWalls:
+    """The front and back walls of a quasi-2-D cell: ``depth`` T apart (m), friction angle (rad)."""
+
+    depth: float
+    friction_angle: float
+
+
+NO_SLIP = WallCondition("no_slip")
+
+
+@dataclass(frozen=True)
 class Geometry:
     width: float
     height: float
     walls: tuple[str, ...]
     orifice: Orifice | None
+    wall_conditions: Mapping[str, WallCondition] = field(default_factory=lambda: MappingProxyType({}))  # side -> condition
+    front_back: FrontBackWalls | None = None  # None: a plain 2-D slice, no front/back friction
+
+    def condition(self, side: str) -> WallCondition:
+        """The condition of a solid side (no_slip unless the scene says otherwise)."""
+        return self.wall_conditions.get(side, NO_SLIP)
 
 
 @dataclass(frozen=True)
@@ -197,6 +241,22 @@ class Scene:
         """A copy with some numerics changed (used by studies); re-checked like a file."""
         raw = _thaw(self.raw)
         raw.setdefault("numerics", {}).update(changes)
+        return from_dict(raw, source=self.source)
+
+    def with_overrides(self, changes: Mapping[str, Any]) -> "Scene":
+        """A copy with dotted keys replaced, e.g. ``{"numerics.l0": 0.005,
+        "geometry.wall_conditions": {"all": "free_slip"}, "geometry.front_back_walls": None}``;
+        None removes the key or table. Re-checked like a file."""
+        raw = _thaw(self.raw)
+        for dotted, value in changes.items():
+            *tables, key = dotted.split(".")
+            target = raw
+            for name in tables:
+                target = target.setdefault(name, {})
+            if value is None:
+                target.pop(key, None)
+            else:
+                target[key] = _thaw(value)
         return from_dict(raw, source=self.source)
 
 
@@ -295,7 +355,8 @@ def _material(table: Any) -> Material:
 def _geometry(table: Any, numerics: dict[str, Any]) -> Geometry:
     if not isinstance(table, dict):
         raise SceneError("[geometry] must be a table of keys")
-    base = {k: v for k, v in table.items() if k != "orifice"}
+    sub_tables = ("orifice", "wall_conditions", "front_back_walls")
+    base = {k: v for k, v in table.items() if k not in sub_tables}
     values = check_table("geometry", base, GEOMETRY_SCHEMA)
     l0 = numerics["l0"]
     re = numerics["re_over_l0"] * l0
@@ -308,7 +369,48 @@ def _geometry(table: Any, numerics: dict[str, Any]) -> Geometry:
     orifice = None
     if "orifice" in table:
         orifice = _orifice(table["orifice"], values, l0, re)
-    return Geometry(width=width, height=height, walls=values["walls"], orifice=orifice)
+    conditions = _wall_conditions(table.get("wall_conditions", {}), values["walls"])
+    front_back = None
+    if "front_back_walls" in table:
+        front_back = FrontBackWalls(**check_table("geometry.front_back_walls", table["front_back_walls"],
+                                                  FRONT_BACK_SCHEMA))
+    return Geometry(width=width, height=height, walls=values["walls"], orifice=orifice,
+                    wall_conditions=MappingProxyType(conditions), front_back=front_back)
+
+
+def _wall_conditions(table: Any, walls: tuple[str, ...]) -> dict[str, WallCondition]:
+    """``[geometry.wall_conditions]``: ``all`` and/or one entry per solid side, each a condition
+    name or a table ``{ condition = "coulomb", friction_angle = 0.17 }``; a side's own entry
+    overrides ``all``. Returns the condition of every solid side."""
+    if not isinstance(table, dict):
+        raise SceneError("[geometry.wall_conditions] must be a table: all = ..., left = ..., ...")
+    allowed = ("all",) + tuple(walls)
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise SceneError(f"geometry.wall_conditions.{unknown[0]} is not a solid wall; valid keys: "
+                         + ", ".join(allowed))
+    parsed = {key: _wall_condition(f"geometry.wall_conditions.{key}", value) for key, value in table.items()}
+    default = parsed.get("all", NO_SLIP)
+    return {side: parsed.get(side, default) for side in walls}
+
+
+def _wall_condition(name: str, value: Any) -> WallCondition:
+    if isinstance(value, str):
+        value = {"condition": value}
+    if not isinstance(value, dict):
+        raise SceneError(f"{name} = {value!r} must be one of {', '.join(map(repr, WALL_CONDITIONS))} "
+                         "or a table { condition = ..., friction_angle = ... }")
+    values = check_table(name, value, WALL_CONDITION_SCHEMA)
+    angle = values["friction_angle"]
+    if values["condition"] == "coulomb":
+        if angle is None:
+            raise SceneError(f"{name}.friction_angle is missing; condition \"coulomb\" needs it in "
+                             f"{WALL_CONDITION_SCHEMA['friction_angle'].range_text()}")
+        return WallCondition("coulomb", float(angle))
+    if angle is not None:
+        raise SceneError(f"{name}.friction_angle is given but condition = {values['condition']!r} has no "
+                         "friction; use condition = \"coulomb\"")
+    return WallCondition(values["condition"])
 
 
 def _orifice(table: Any, geometry: dict[str, Any], l0: float, re: float) -> Orifice:
@@ -375,7 +477,12 @@ def help_text() -> str:
     from .schema import describe
     parts = []
     for title, schema in (("[scene]", SCENE_SCHEMA), ("[geometry]", GEOMETRY_SCHEMA),
-                          ("[geometry.orifice] (optional)", ORIFICE_SCHEMA), ("[[block]]", BLOCK_SCHEMA),
+                          ("[geometry.orifice] (optional)", ORIFICE_SCHEMA),
+                          ("[geometry.wall_conditions] (optional; keys all, left, right, bottom, top, each a "
+                           "condition name or a table of these keys; default no_slip)", WALL_CONDITION_SCHEMA),
+                          ("[geometry.front_back_walls] (optional: a quasi-2-D cell with friction on its "
+                           "front and back walls)", FRONT_BACK_SCHEMA),
+                          ("[[block]]", BLOCK_SCHEMA),
                           ("[material]", MATERIAL_SCHEMA), ("[numerics]", NUMERICS_SCHEMA),
                           ("[settling] (optional)", SETTLING_SCHEMA)):
         parts.append(title)
@@ -386,5 +493,5 @@ def help_text() -> str:
     return "\n".join(parts)
 
 
-__all__ = ["Scene", "Geometry", "Orifice", "Block", "Material", "Numerics", "load", "loads",
+__all__ = ["Scene", "Geometry", "Orifice", "WallCondition", "FrontBackWalls", "Block", "Material", "Numerics", "load", "loads",
            "from_dict", "help_text", "check_value"]

@@ -2,7 +2,8 @@
 
 ``step(state, constants)`` advances the particles by one predictor-corrector step; ``run``
 is a plain loop calling it and then the scheduled callbacks (writers, progress, safety checks).
-Boundary particles never move (no-slip walls: wall and ghost velocities stay zero).
+Boundary particles never move (their velocity stays zero; what a fluid particle sees of a wall is
+its wall condition, ``wcmps.boundaries``).
 """
 
 from __future__ import annotations
@@ -58,6 +59,9 @@ class Constants:
     max_steps: int
     no_slip_beta_max: float  # cap of the Morris no-slip factor; 1 = zero-velocity walls
     viscosity_cap: float  # the largest viscosity the rheology can give (Pa s): mu_max or mu
+    coulomb_walls: bool  # some solid wall has the coulomb condition (boundaries.coulomb_stick runs)
+    wall_area_norm: float  # 1 / (l0 Z), 1/m: wall length per volume of a particle's boundary weights
+    front_back_coefficient: float  # 2 tan(delta) / (rho0 T), m^2/kg; 0 = plain 2-D, no front/back friction
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -78,12 +82,28 @@ class Constants:
             implicit_max_iterations=num.implicit_max_iterations, max_steps=num.max_steps,
             no_slip_beta_max=NO_SLIP_BETA_MAX if num.wall_velocity == "mirrored" else 1.0,
             viscosity_cap=float(scene.material.parameters.get("mu_max", scene.material.parameters.get("viscosity", 0.0))),
+            coulomb_walls=_has_coulomb_walls(scene),
+            wall_area_norm=1.0 / (num.l0 * boundaries.wall_coupling_sum(num.l0, num.re, boundary_rows(num.l0, num.re))),
+            front_back_coefficient=_front_back_coefficient(scene),
         )
 
     @property
     def viscous_scale(self) -> float:
         """4 d / (lambda n0) of Eq. 18, 1/m^2."""
         return 4.0 * DIMENSION / (self.laplacian_lambda * self.n0)
+
+
+def _has_coulomb_walls(scene: Scene) -> bool:
+    """Some solid wall of the scene has the coulomb condition (its normal stress needs E)."""
+    return any(scene.geometry.condition(side).condition == "coulomb" for side in scene.geometry.walls)
+
+
+def _front_back_coefficient(scene: Scene) -> float:
+    """2 tan(delta) / (rho0 T) of ``boundaries.front_back_friction`` (m^2/kg), 0 without front/back walls."""
+    walls = scene.geometry.front_back
+    if walls is None:
+        return 0.0
+    return 2.0 * math.tan(walls.friction_angle) / (scene.material.density * walls.depth)
 
 
 @dataclass
@@ -223,28 +243,47 @@ def max_speed(p: Particles) -> float:
 
 # ------------------------------------------------------------------ the step
 
+def wall_stick(state: State, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray) -> np.ndarray:
+    """The Coulomb factors (N, 2) of the wall condition (``boundaries.coulomb_stick``) from the
+    state at the start of the step (velocity, pressure, and the viscosity of the last step: the
+    friction is lagged by one step); all ones when no wall is coulomb (no_slip and free_slip need
+    no factor) and on the first step (the wall starts stuck)."""
+    p = state.particles
+    stick = np.ones((p.count, 2))
+    if c.coulomb_walls and state.step > 0:
+        boundaries.coulomb_stick(p.position, p.velocity, p.viscosity, p.pressure, is_fluid, p.wall_frame,
+                                 c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.viscous_scale,
+                                 c.wall_area_norm, p.first_fluid, p.count, stick)
+    return stick
+
+
 def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool,
-                     is_fluid: np.ndarray) -> None:
+                     is_fluid: np.ndarray, stick: np.ndarray) -> np.ndarray:
     """Section 5 / step 1 of section 7: strain rate, mechanical pressure, effective viscosity.
-    is_fluid: the step's fluid mask (N,), computed once per step."""
+    is_fluid: the step's fluid mask (N,), computed once per step; stick: the wall factors (N, 2).
+    Returns p_mech (N,) Pa (Eq. 16; zeros when neither the rheology nor the front/back friction
+    needs it)."""
     p = state.particles
     start, stop = p.first_fluid, p.count
     if with_strain_rate or c.needs_strain_rate:
-        tensor = np.empty((p.count, 3))
-        operators.strain_rate(p.position, p.velocity, is_fluid, p.wall_frame, c.no_slip_beta_max,
-                              nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, start, stop, tensor, p.strain_rate)
+        operators.strain_rate(p.position, p.velocity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
+                              nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, start, stop, p.strain_tensor,
+                              p.strain_rate)
     mech = np.zeros(p.count)
-    if c.needs_mech_pressure:
+    if c.needs_mech_pressure or c.front_back_coefficient > 0:
         operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, start, stop, mech)
     c.viscosity(p.strain_rate[start:], mech[start:], p.viscosity[start:])
+    return mech
 
 
 def step(state: State, c: Constants, next_event: float = math.inf, with_strain_rate: bool = False) -> float:
     """One predictor-corrector step (Eq. 20). Returns dt (s).
 
-    1. viscosity; 2. predictor u* = u + dt (g + (div tau - (1 - alpha) grad p^n) / rho0),
-    r* = r + dt u*, n*; 3. p^{n+1} from n* (Eqs. 9, 19), ghosts from walls;
-    4. corrector u' = -alpha dt grad p^{n+1} / rho0 at r*; u = u* + u', r = r* + dt u'.
+    1. wall factors (Coulomb walls), viscosity; 2. predictor
+    u* = u + dt (g + (div tau - (1 - alpha) grad p^n) / rho0), r* = r + dt u*, n*;
+    3. p^{n+1} from n* (Eqs. 9, 19), ghosts from walls;
+    4. corrector u' = -alpha dt grad p^{n+1} / rho0 at r*; u = u* + u', r = r* + dt u';
+    5. (scenes with front/back walls) their Coulomb friction as a split step on the new velocity.
 
     Accelerations divide by rho0, not rho_i = rho0 n_i/n0: in the bulk they differ by the ~1 %
     of weak compressibility, while at the free surface n_i drops because neighbours are missing,
@@ -256,19 +295,21 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     if state.step == 0 or state.last_dt == 0.0:
         # First step: the viscosity (hence the viscous bound) is not known yet.
         nl = ensure_neighbours(state, c, c.cfl * c.l0 / c.c0)
-        update_viscosity(state, c, nl, with_strain_rate, is_fluid)
+        stick = wall_stick(state, c, nl, is_fluid)
+        mech = update_viscosity(state, c, nl, with_strain_rate, is_fluid, stick)
         dt, bound = choose_dt(state, c, next_event)
     else:
         speed = max_speed(p)
         state.peak_speed = max(state.peak_speed, speed)
         dt, bound = choose_dt(state, c, next_event, speed)
         nl = ensure_neighbours(state, c, dt, speed)
-        update_viscosity(state, c, nl, with_strain_rate, is_fluid)
+        stick = wall_stick(state, c, nl, is_fluid)
+        mech = update_viscosity(state, c, nl, with_strain_rate, is_fluid, stick)
         dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
 
     force = np.zeros((p.count, 2))
     if not c.implicit_viscosity:
-        operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, c.no_slip_beta_max,
+        operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
                                 nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,
                                 force)
     if c.alpha < 1.0:
@@ -287,7 +328,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         previous = state.viscous_change
         if previous is not None and previous.shape == guess.shape:
             guess[start:] += previous[start:]
-        solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
+        solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame, stick,
                                            c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.viscous_scale, dt / c.rho0,
                                            start, c.implicit_tolerance, c.implicit_max_iterations)
         state.viscous_change = solved - p.velocity
@@ -306,6 +347,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         correction = (-c.alpha * dt / c.rho0) * grad[start:]
         velocity += correction
         p.position[start:] += dt * correction
+    if c.front_back_coefficient > 0:
+        boundaries.front_back_friction(p.position, p.velocity, mech, c.front_back_coefficient, dt, start, stop)
     corrections, through = boundaries.cross_walls(before, p.position[start:], velocity, c.container, c.walls,
                                                   c.boundary_thickness, c.orifice, state.orifice_open,
                                                   0.5 * c.l0)

@@ -9,9 +9,11 @@ implicitly, the predictor velocity solves
     <div tau(u)>_i = sum_j c_ij (u_j - u_i),  c_ij = 4d/(lambda n0) mu_i mu_j/(mu_i + mu_j) W_ij,
 
 with the viscosities mu from the start of the step (lagged: the system is linear) and boundary
-neighbours j at rest (no slip, u_j = 0, mu_j = mu_i). The matrix A = I + (dt/rho0)(D - C),
-D_ii = sum_j c_ij, is symmetric positive definite, so a Jacobi-preconditioned conjugate gradient
-solves it; both velocity components share A. The matrix is never assembled: the pair
+neighbours j extrapolated from u_i by their wall condition (``wcmps.boundaries.wall_factors``,
+mu_j = mu_i). The matrix of component c is A_c = I + (dt/rho0)(D_c - C), D_c,ii = sum_j c_ij f_c,ij
+(f = 1 for fluid j), symmetric positive definite, so a Jacobi-preconditioned conjugate gradient
+solves it; the two components share the off-diagonal C and differ only in the wall part of
+their diagonals (normal and tangential to a wall). The matrix is never assembled: the pair
 coefficients c_ij are stored along the CSR neighbour list and applied in a prange loop.
 """
 
@@ -25,20 +27,21 @@ from numba import njit, prange
 
 from .errors import SimulationError
 from .kernel import weight
-from .operators import no_slip_factor
+from .boundaries import wall_factors
 
 
 @njit(parallel=True, cache=True)
-def pair_coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, scale,
+def pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
                       start, stop, coefficient, diagonal):
     """c_ij along the list (coefficient, shape (offsets[-1],), 0 for boundary j and r >= re) and
-    D_ii = sum_j c_ij beta_ij over all j, boundary included with its no-slip factor beta_ij
-    (``wcmps.operators.no_slip_factor``; 1 for fluid j) (diagonal, (N,)). scale = 4d/(lambda n0).
-    The extrapolated wall velocity -(beta - 1) u_i depends on u_i alone, so it only adds to the
-    diagonal and A stays symmetric positive definite."""
+    D_c,ii = sum_j c_ij f_c,ij over all j, boundary included with its wall factors f_c,ij
+    (``wcmps.boundaries.wall_factors``; 1 for fluid j) (diagonal, (N, 2)). scale = 4d/(lambda n0).
+    The extrapolated wall velocity depends on u_i alone, so it only adds to the diagonal and
+    A stays symmetric positive definite."""
     for i in prange(start, stop):
         mu_i = viscosity[i]
-        total = 0.0
+        total_x = 0.0
+        total_y = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
             dx = position[j, 0] - position[i, 0]
@@ -50,12 +53,17 @@ def pair_coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offse
                 if mu_i + mu_j > 0.0:
                     c = scale * mu_i * mu_j / (mu_i + mu_j) * w
             if is_fluid[j]:
-                total += c
+                total_x += c
+                total_y += c
                 coefficient[k] = c
             else:
-                total += c * no_slip_factor(position, i, j, wall_frame, beta_max) if c > 0.0 else 0.0
+                if c > 0.0:
+                    factor_x, factor_y = wall_factors(position, i, j, wall_frame, stick, beta_max)
+                    total_x += c * factor_x
+                    total_y += c * factor_y
                 coefficient[k] = 0.0
-        diagonal[i] = total
+        diagonal[i, 0] = total_x
+        diagonal[i, 1] = total_y
 
 
 @njit(cache=True)
@@ -100,7 +108,8 @@ def compact_pairs(coefficient: np.ndarray, offsets: np.ndarray, neighbours: np.n
 
 @njit(parallel=True, cache=True)
 def apply_matrix(vector, coefficient, diagonal, offsets, neighbours, factor, start, stop, out):
-    """out_i = v_i + factor (D_ii v_i - sum_j c_ij v_j) for start <= i < stop; vector, out (N, 2);
+    """out_i,c = v_i,c + factor (D_c,ii v_i,c - sum_j c_ij v_j,c) for start <= i < stop; vector, out,
+    diagonal (N, 2);
     (offsets, neighbours, coefficient) is a CSR list of the c_ij (zeros allowed, see compact_pairs).
     Rows outside the range (boundary particles) are left untouched (their velocity is 0)."""
     for i in prange(start, stop):
@@ -111,8 +120,8 @@ def apply_matrix(vector, coefficient, diagonal, offsets, neighbours, factor, sta
             j = neighbours[k]
             sx += c * vector[j, 0]
             sy += c * vector[j, 1]
-        out[i, 0] = vector[i, 0] + factor * (diagonal[i] * vector[i, 0] - sx)
-        out[i, 1] = vector[i, 1] + factor * (diagonal[i] * vector[i, 1] - sy)
+        out[i, 0] = vector[i, 0] + factor * (diagonal[i, 0] * vector[i, 0] - sx)
+        out[i, 1] = vector[i, 1] + factor * (diagonal[i, 1] * vector[i, 1] - sy)
 
 
 @dataclass
@@ -143,16 +152,17 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
     direction = np.zeros((n, 2))
     product = np.zeros((n, 2))
     z = np.zeros((n, 2))
-    inverse_diagonal = np.zeros(n)
+    inverse_diagonal = np.zeros((n, 2))
     apply_matrix(u, coefficient, diagonal, offsets, neighbours, factor, start, n, product)
     rhs_x = 0.0
     rhs_y = 0.0
     for i in prange(start, n):
-        inverse_diagonal[i] = 1.0 / (1.0 + factor * diagonal[i])
+        inverse_diagonal[i, 0] = 1.0 / (1.0 + factor * diagonal[i, 0])
+        inverse_diagonal[i, 1] = 1.0 / (1.0 + factor * diagonal[i, 1])
         residual[i, 0] = rhs[i, 0] - product[i, 0]
         residual[i, 1] = rhs[i, 1] - product[i, 1]
-        z[i, 0] = inverse_diagonal[i] * residual[i, 0]
-        z[i, 1] = inverse_diagonal[i] * residual[i, 1]
+        z[i, 0] = inverse_diagonal[i, 0] * residual[i, 0]
+        z[i, 1] = inverse_diagonal[i, 1] * residual[i, 1]
         direction[i, 0] = z[i, 0]
         direction[i, 1] = z[i, 1]
         rhs_x += rhs[i, 0] * rhs[i, 0]
@@ -188,8 +198,8 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
             u[i, 1] += step_y * direction[i, 1]
             residual[i, 0] -= step_x * product[i, 0]
             residual[i, 1] -= step_y * product[i, 1]
-            z[i, 0] = inverse_diagonal[i] * residual[i, 0]
-            z[i, 1] = inverse_diagonal[i] * residual[i, 1]
+            z[i, 0] = inverse_diagonal[i, 0] * residual[i, 0]
+            z[i, 1] = inverse_diagonal[i, 1] * residual[i, 1]
             new_rz_x += residual[i, 0] * z[i, 0]
             new_rz_y += residual[i, 1] * z[i, 1]
             res_x += residual[i, 0] * residual[i, 0]
@@ -204,20 +214,21 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
     return -1
 
 
-def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, beta_max: float,
+def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, stick, beta_max: float,
           offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
           max_iterations: int) -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by Jacobi-preconditioned CG.
 
-    rhs, guess: (N, 2); factor = dt / rho0 (m^3 s / kg). Converged when the residual's norm is
+    rhs, guess: (N, 2); stick: (N, 2) Coulomb wall factors (``wcmps.boundaries.coulomb_stick``);
+    factor = dt / rho0 (m^3 s / kg). Converged when the residual's norm is
     below ``tolerance`` times the right-hand side's (per component). Returns (u, iterations).
     Raises SimulationError if it does not converge within ``max_iterations``.
     """
     n = rhs.shape[0]
     coefficient = np.zeros(neighbours.shape[0])
-    diagonal = np.zeros(n)
-    pair_coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, scale, start, n,
-                      coefficient, diagonal)
+    diagonal = np.zeros((n, 2))
+    pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
+                      start, n, coefficient, diagonal)
     compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours, start)
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
     u[:start] = 0.0

@@ -113,7 +113,7 @@ def test_strain_rate_of_linear_velocity_is_exact():
     tensor = np.zeros((n, 3))
     magnitude = np.zeros(n)
     lattice_c = lattice_constants(L0, RE)
-    operators.strain_rate(position, velocity, np.ones(n, bool), np.zeros((n, 3)), 1.0, nl.offsets, nl.neighbours,
+    operators.strain_rate(position, velocity, np.ones(n, bool), np.zeros((n, 5)), np.ones((n, 2)), 1.0, nl.offsets, nl.neighbours,
                           RE, lattice_c.n0, 2, 0, n, tensor, magnitude)
     exy = (b + c) / 2
     assert np.allclose(tensor[interior], [a, -a, exy], rtol=1e-9)
@@ -127,7 +127,7 @@ def test_simple_shear_rate_convention():
     n = position.shape[0]
     tensor, magnitude = np.zeros((n, 3)), np.zeros(n)
     lattice_c = lattice_constants(L0, RE)
-    operators.strain_rate(position, velocity, np.ones(n, bool), np.zeros((n, 3)), 1.0, nl.offsets, nl.neighbours,
+    operators.strain_rate(position, velocity, np.ones(n, bool), np.zeros((n, 5)), np.ones((n, 2)), 1.0, nl.offsets, nl.neighbours,
                           RE, lattice_c.n0, 2, 0, n, tensor, magnitude)
     assert np.allclose(2 * magnitude[interior], 7.0, rtol=1e-9)
 
@@ -149,7 +149,7 @@ def test_viscous_force_of_newtonian_fluid_is_mu_laplacian():
     mu = np.full(n, 0.7)
     lattice_c = lattice_constants(L0, RE)
     out = np.zeros((n, 2))
-    operators.viscous_force(position, velocity, mu, np.ones(n, bool), np.zeros((n, 3)), 1.0, nl.offsets, nl.neighbours, RE,
+    operators.viscous_force(position, velocity, mu, np.ones(n, bool), np.zeros((n, 5)), np.ones((n, 2)), 1.0, nl.offsets, nl.neighbours, RE,
                             lattice_c.n0, lattice_c.laplacian_lambda, 2, 0, n, out)
     assert np.allclose(out[interior], [0.7 * 4.0, 0.0], rtol=1e-9, atol=1e-9)
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from wcmps import neighbours, viscous
+from wcmps.boundaries import COULOMB, FREE_SLIP, NO_SLIP
 from wcmps.kernel import lattice_constants
 from tests.helpers import lattice
 
@@ -24,44 +25,88 @@ def system(seed=3):
     nl = neighbours.build(position, RE * 1.05)
     constants = lattice_constants(L0, RE)
     scale = 8.0 / (constants.laplacian_lambda * constants.n0)
-    frame = np.zeros((n, 3))
-    frame[~is_fluid] = (1.0, 1.5 * L0, -1.0)  # the wall face between the second and third rows
+    frame = np.zeros((n, 5))
+    frame[~is_fluid, :3] = (1.0, 1.5 * L0, -1.0)  # the wall face between the second and third rows
     return position, is_fluid, mu, nl, scale, frame
 
 
-def dense_matrix(position, is_fluid, mu, nl, scale, frame, factor):
+# wall conditions of the bed: (condition code, friction coefficient, Coulomb factor of the fluid)
+CONDITIONS = {"no_slip": (NO_SLIP, 0.0, 1.0), "free_slip": (FREE_SLIP, 0.0, 1.0), "coulomb": (COULOMB, 0.17, 0.3)}
+
+
+def with_condition(frame, is_fluid, name):
+    code, friction, factor = CONDITIONS[name]
+    frame = frame.copy()
+    frame[~is_fluid, 3] = code
+    frame[~is_fluid, 4] = friction
+    stick = np.ones((frame.shape[0], 2))
+    stick[is_fluid, 0] = factor  # the bed's tangent is x
+    return frame, stick
+
+
+def dense_matrix(position, is_fluid, mu, nl, scale, frame, stick, factor, component):
+    """The dense matrix A_c of velocity component c (the two differ only in their diagonals)."""
     n = position.shape[0]
     coefficient = np.zeros(nl.neighbours.size)
-    diagonal = np.zeros(n)
+    diagonal = np.zeros((n, 2))
     start = int((~is_fluid).sum())
-    viscous.pair_coefficients(position, mu, is_fluid, frame, BETA_MAX, nl.offsets, nl.neighbours, RE, scale,
+    viscous.pair_coefficients(position, mu, is_fluid, frame, stick, BETA_MAX, nl.offsets, nl.neighbours, RE, scale,
                               start, n, coefficient, diagonal)
     a = np.eye(n)
     for i in range(start, n):
-        a[i, i] += factor * diagonal[i]
+        a[i, i] += factor * diagonal[i, component]
         for k in range(nl.offsets[i], nl.offsets[i + 1]):
             a[i, nl.neighbours[k]] -= factor * coefficient[k]
     return a[start:, start:], start
 
 
-def test_system_is_symmetric_positive_definite():
+@pytest.mark.parametrize("condition", list(CONDITIONS))
+@pytest.mark.parametrize("component", [0, 1])
+def test_system_is_symmetric_positive_definite(condition, component):
     position, is_fluid, mu, nl, scale, frame = system()
-    a, _ = dense_matrix(position, is_fluid, mu, nl, scale, frame, factor=1e-5 / 950)
+    frame, stick = with_condition(frame, is_fluid, condition)
+    a, _ = dense_matrix(position, is_fluid, mu, nl, scale, frame, stick, 1e-5 / 950, component)
     assert np.allclose(a, a.T, rtol=1e-12, atol=0)
     assert np.linalg.eigvalsh(a).min() > 0.99  # I + positive semi-definite
 
 
-@pytest.mark.parametrize("dt", [1e-5, 1e-3])
-def test_cg_matches_direct_solve(dt):
+def test_wall_conditions_change_only_the_tangential_diagonal():
+    """Along the bed's normal (y) every condition couples the wall like no slip; along its
+    tangent (x) free slip removes the wall coupling and a Coulomb factor s scales it by s."""
     position, is_fluid, mu, nl, scale, frame = system()
+    n = position.shape[0]
+    start = int((~is_fluid).sum())
+    diagonals = {}
+    for name in CONDITIONS:
+        f, stick = with_condition(frame, is_fluid, name)
+        diagonal = np.zeros((n, 2))
+        viscous.pair_coefficients(position, mu, is_fluid, f, stick, BETA_MAX, nl.offsets, nl.neighbours, RE, scale,
+                                  start, n, np.zeros(nl.neighbours.size), diagonal)
+        diagonals[name] = diagonal[start:]
+    no_slip, free_slip, coulomb = diagonals["no_slip"], diagonals["free_slip"], diagonals["coulomb"]
+    assert np.array_equal(no_slip[:, 1], free_slip[:, 1]) and np.array_equal(no_slip[:, 1], coulomb[:, 1])
+    assert np.array_equal(no_slip[:, 0], no_slip[:, 1])
+    wall_part = no_slip[:, 0] - free_slip[:, 0]
+    assert wall_part.max() > 0 and wall_part.min() >= 0
+    # the sums differ only in rounding (each diagonal sums terms up to 1e9 apart)
+    assert np.allclose(coulomb[:, 0] - free_slip[:, 0], 0.3 * wall_part, rtol=1e-9, atol=1e-12 * no_slip.max())
+
+
+@pytest.mark.parametrize("condition", list(CONDITIONS))
+@pytest.mark.parametrize("dt", [1e-5, 1e-3])
+def test_cg_matches_direct_solve(dt, condition):
+    position, is_fluid, mu, nl, scale, frame = system()
+    frame, stick = with_condition(frame, is_fluid, condition)
     factor = dt / 950.0
-    a, start = dense_matrix(position, is_fluid, mu, nl, scale, frame, factor)
     rng = np.random.default_rng(7)
     rhs = np.zeros((position.shape[0], 2))
+    start = int((~is_fluid).sum())
     rhs[start:] = rng.normal(size=(position.shape[0] - start, 2))
-    u, iterations = viscous.solve(rhs, rhs, position, mu, is_fluid, frame, BETA_MAX, nl.offsets, nl.neighbours,
+    u, iterations = viscous.solve(rhs, rhs, position, mu, is_fluid, frame, stick, BETA_MAX, nl.offsets, nl.neighbours,
                                   RE, scale, factor, start, 1e-10, 2000)
-    expected = np.linalg.solve(a, rhs[start:])
     assert iterations > 0
-    assert np.allclose(u[start:], expected, rtol=0, atol=1e-8 * np.abs(expected).max())
+    for component in (0, 1):
+        a, _ = dense_matrix(position, is_fluid, mu, nl, scale, frame, stick, factor, component)
+        expected = np.linalg.solve(a, rhs[start:, component])
+        assert np.allclose(u[start:, component], expected, rtol=0, atol=1e-8 * np.abs(expected).max())
     assert np.all(u[:start] == 0.0)
