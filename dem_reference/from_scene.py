@@ -23,7 +23,7 @@ def setup_from_scene(scene: Scene) -> DemSetup:
     if "friction_angle" not in scene.material.parameters:
         raise SceneError(f"a DEM reference needs material.friction_angle; rheology "
                          f"{scene.material.rheology!r} has none")
-    dem = scene.dem
+    dem = _with_scene_walls(scene)
     return DemSetup.from_options(
         dem,
         width=scene.geometry.width,
@@ -39,6 +39,30 @@ def setup_from_scene(scene: Scene) -> DemSetup:
         wall_friction_angle=dem.wall_friction_angle,
         bed_friction_angle=dem.bed_friction_angle,
     )
+
+
+def _with_scene_walls(scene: Scene):
+    """The [dem] options with the walls the scene states: the cell depth from
+    [geometry.front_back_walls] and the wall and bed friction angles of Coulomb walls, where
+    [dem] does not give them; SceneError where both give different values (one silo, one set of
+    walls)."""
+    from dataclasses import replace
+
+    dem = scene.dem
+    given = set(scene.raw.get("dem", {}))
+    stated = {}
+    if scene.geometry.front_back is not None:
+        stated["depth"] = scene.geometry.front_back.depth
+    for key, sides in (("wall_friction_angle", ("left", "right")), ("bed_friction_angle", ("bottom",))):
+        angles = {scene.geometry.condition(side).friction_angle for side in sides if side in scene.geometry.walls
+                  and scene.geometry.condition(side).condition == "coulomb"}
+        if len(angles) == 1:
+            stated[key] = angles.pop()
+    for key, value in stated.items():
+        if key in given and abs(getattr(dem, key) - value) > 1e-12:
+            raise SceneError(f"dem.{key} = {getattr(dem, key):g} contradicts the scene's walls ({value:g}); "
+                             "give it in one place")
+    return replace(dem, **{k: v for k, v in stated.items() if k not in given})
 
 
 def setup_from_scene_file(path: Path) -> DemSetup:

@@ -50,11 +50,33 @@ DEFAULT_OUT = Path("results/campaign")
 
 @dataclass(frozen=True)
 class Study:
-    """One numerics key varied over values; label says what the values are."""
+    """One numerics key varied over values; label says what the values are. A study of named
+    variants (``variants``: name -> scene changes as dotted keys, ``Scene.with_overrides``) varies
+    whatever tables the variants name; its values are the variant names."""
 
     key: str
     values: tuple[Any, ...]
     label: str
+    variants: dict[str, dict[str, Any]] | None = None
+
+
+def _coulomb(angle: float) -> dict[str, Any]:
+    return {"condition": "coulomb", "friction_angle": angle}
+
+
+WALL_FRICTION = 0.17  # rad, Table 1: grain-wall and grain-bed friction angle
+SILO_DEPTH = 0.04  # m, the experiment's (and the DEM reference's) distance between front and back walls
+
+# The walls study: the paper's no-slip 2-D slice, then the physics the scene states added one
+# term at a time (Coulomb side walls and bed; then the front and back walls 40 mm apart), and
+# free slip as the frictionless extreme.
+WALL_VARIANTS = {
+    "no_slip": {"geometry.wall_conditions": {"all": "no_slip"}, "geometry.front_back_walls": None},
+    "coulomb": {"geometry.wall_conditions": {"all": _coulomb(WALL_FRICTION)}, "geometry.front_back_walls": None},
+    "coulomb_depth": {"geometry.wall_conditions": {"all": _coulomb(WALL_FRICTION)},
+                      "geometry.front_back_walls": {"depth": SILO_DEPTH, "friction_angle": WALL_FRICTION}},
+    "free_slip": {"geometry.wall_conditions": {"all": "free_slip"}, "geometry.front_back_walls": None},
+}
 
 
 STUDIES = {
@@ -64,6 +86,7 @@ STUDIES = {
     "kernel_radius": Study("re_over_l0", (2.1, 3.1, 4.0), "kernel radius re / l0"),
     "viscosity": Study("viscosity_treatment", ("explicit", "implicit"), "viscous term"),
     "cfl": Study("cfl", (0.2, 0.5, 1.0), "Courant number C (Eq. 21)"),
+    "walls": Study("walls", tuple(WALL_VARIANTS), "wall model", WALL_VARIANTS),
 }
 
 # the observables scored, in report order: name -> human label
@@ -81,6 +104,7 @@ class Case:
     numerics: tuple[tuple[str, Any], ...] = ()
     end_time: float | None = None
     setting: str = "default"
+    changes: tuple[tuple[str, Any], ...] = ()  # other scene changes, dotted keys (a variant study)
 
     @property
     def overrides(self) -> dict[str, Any]:
@@ -132,6 +156,13 @@ def study_cases(study: str | None, scene: str | Path = DEFAULT_SCENE, end_time: 
     if study != "resolution" and len(l0) > 1:
         raise ValidationError("--l0 takes one spacing outside --study resolution")
     base = (("l0", l0[0]),) if (l0 and study != "resolution") else ()
+    if definition.variants is not None:
+        unknown = [value for value in values if value not in definition.variants]
+        if unknown:
+            raise ValidationError(f"--values {unknown[0]!r} is not a {definition.label}; valid: "
+                                  + ", ".join(definition.variants))
+        return [Case(f"{definition.key}_{value}", scene, base, end_time, f"{definition.key} = {value}",
+                     tuple(definition.variants[value].items())) for value in values]
     return [Case(f"{definition.key}_{_value_name(value)}", scene, base + ((definition.key, value),), end_time,
                  f"{definition.key} = {value:g}" if isinstance(value, float) else f"{definition.key} = {value}")
             for value in values]
@@ -150,7 +181,8 @@ def _study_value(definition: Study, value: Any) -> Any:
 def _load_scene(case: Case):
     from wcmps import scene as scene_module
 
-    return scene_module.load(case.scene).with_numerics(**case.overrides)
+    scene = scene_module.load(case.scene).with_numerics(**case.overrides)
+    return scene.with_overrides(dict(case.changes)) if case.changes else scene
 
 
 def default_plan(end_time: float, reference_times: Sequence[float], band: float = obs.DEFAULT_BAND,

@@ -164,9 +164,12 @@ def build_parser() -> argparse.ArgumentParser:
                "  viscosity      viscous term explicit / implicit (a case its dt bounds make too long is\n"
                "                 reported as refused, with the reason)\n"
                "  cfl            C = 0.2, 0.5, 1.0\n"
+               "  walls          no_slip (the paper's walls, 2-D slice), coulomb (Coulomb side walls and bed,\n"
+               "                 0.17 rad), coulomb_depth (and front/back walls 40 mm apart: the scene's\n"
+               "                 default), free_slip (the frictionless extreme)\n"
                "output: OUT/cases/<case>/ (run + observables/), OUT/report/ (report.md, report.html, PNG,\n"
                "metrics.csv, cases.csv, data/); the report folder exists only when complete.")
-    campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl"], default=None,
+    campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "walls"], default=None,
                           help="speed-accuracy study (default: the single default case)")
     campaign.add_argument("--values", nargs="+", default=None, metavar="V",
                           help="the settings of --study instead of its own, e.g. --study kernel_radius "

@@ -198,6 +198,8 @@ def _metadata(scene, info, c, state, wall, status, message, end_time) -> dict:
         "peak_speed_m_per_s": state.peak_speed,
         "sound_speed_over_peak_speed": c.c0 / state.peak_speed if state.peak_speed > 0 else None,
         "numerics": {k: v for k, v in asdict(scene.numerics).items()},
+        "walls": {side: asdict(scene.geometry.condition(side)) for side in scene.geometry.walls},
+        "front_back_walls": asdict(scene.geometry.front_back) if scene.geometry.front_back else None,
         "material": {"density": scene.material.density, "rheology": scene.material.rheology,
                      **dict(scene.material.parameters)},
         "threads": numba.get_num_threads(),

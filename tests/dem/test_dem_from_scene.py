@@ -39,3 +39,21 @@ def test_scene_without_orifice_cannot_be_a_dem_silo(capsys):
     code = cli.main(["dem", str(SCENE_FILE), "--out", "/tmp/never-written-dem", "--dry-run"])
     assert code == 2
     assert "orifice" in capsys.readouterr().err
+
+
+def test_the_dem_takes_the_scenes_walls():
+    """One silo, one set of walls: the cell depth and the wall and bed friction angles come from
+    the scene's [geometry.front_back_walls] and Coulomb walls; [dem] may repeat them, not contradict."""
+    text = open(SILO).read()
+    shallow = text.replace("depth = 0.04            # m", "depth = 0.02            # m")
+    shallow = shallow.replace('all = { condition = "coulomb", friction_angle = 0.17 }',
+                              'all = { condition = "coulomb", friction_angle = 0.2 }\n'
+                              'bottom = { condition = "coulomb", friction_angle = 0.3 }')
+    assert shallow != text
+    setup = setup_from_scene(scene_module.loads(shallow))
+    assert setup.depth == 0.02
+    assert setup.wall_friction == pytest.approx(math.tan(0.2))
+    assert setup.bed_friction == pytest.approx(math.tan(0.3))
+    assert setup_from_scene(scene_module.loads(text + "\n[dem]\ndepth = 0.04\n")).depth == 0.04
+    with pytest.raises(SceneError, match=r"dem.depth = 0.03 contradicts the scene's walls \(0.04\)"):
+        setup_from_scene(scene_module.loads(text + "\n[dem]\ndepth = 0.03\n"))

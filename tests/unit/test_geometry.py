@@ -93,3 +93,41 @@ def test_shipped_silo_scene_has_the_papers_particle_count():
     assert info.total == 12511  # the paper: 12,510 grain, wall and ghost particles
     assert info.plug > 0  # the orifice is closed while the fill settles
     assert info.orifice_effective_width == pytest.approx(0.038)  # 19 columns, symmetric about the axis
+
+
+def test_boundary_particles_carry_their_walls_condition():
+    """wall_frame columns 3-4: the condition code and tan(delta) of the face each boundary
+    particle lies behind (a corner takes the deeper face, as for the frame's axis)."""
+    import math
+
+    from wcmps import boundaries, geometry as geometry_module, scene as scene_module
+
+    scene = scene_module.loads("""
+[scene]
+name = "t"
+[geometry]
+width = 0.03
+height = 0.03
+[geometry.wall_conditions]
+all = { condition = "coulomb", friction_angle = 0.3 }
+bottom = "free_slip"
+[[block]]
+x = [0.0, 0.03]
+y = [0.0, 0.01]
+[material]
+density = 1000.0
+rheology = "newtonian"
+viscosity = 1.0
+[numerics]
+l0 = 0.002
+end_time = 0.1
+output_interval = 0.1
+""")
+    particles, _ = geometry_module.build(scene)
+    boundary = particles.kind != 0
+    frame, position = particles.wall_frame[boundary], particles.position[boundary]
+    under_bed = (position[:, 1] < 0) & (position[:, 0] > 0.005) & (position[:, 0] < 0.025)
+    beside_left = (position[:, 0] < 0) & (position[:, 1] > 0.005)
+    assert np.all(frame[under_bed, 3] == boundaries.FREE_SLIP) and np.all(frame[under_bed, 4] == 0.0)
+    assert np.all(frame[beside_left, 3] == boundaries.COULOMB)
+    assert np.allclose(frame[beside_left, 4], math.tan(0.3))

@@ -98,3 +98,50 @@ def test_with_numerics_rechecks():
     assert scene.with_numerics(cfl=0.5).numerics.cfl == 0.5
     with pytest.raises(SceneError):
         scene.with_numerics(cfl=5.0)
+
+
+# ------------------------------------------------------------------ wall conditions, front/back walls
+
+def test_walls_default_to_no_slip_and_a_plain_slice():
+    geometry = scene_module.from_dict(BASE).geometry
+    assert {side: geometry.condition(side).condition for side in geometry.walls} == \
+        {"left": "no_slip", "right": "no_slip", "bottom": "no_slip"}
+    assert geometry.front_back is None
+
+
+def test_a_sides_own_condition_overrides_all():
+    raw = with_changes(("geometry", "wall_conditions"),
+                       {"all": {"condition": "coulomb", "friction_angle": 0.17}, "bottom": "free_slip"})
+    raw["geometry"]["front_back_walls"] = {"depth": 0.04, "friction_angle": 0.2}
+    geometry = scene_module.from_dict(raw).geometry
+    assert geometry.condition("left") == scene_module.WallCondition("coulomb", 0.17)
+    assert geometry.condition("bottom") == scene_module.WallCondition("free_slip", 0.0)
+    assert geometry.front_back == scene_module.FrontBackWalls(depth=0.04, friction_angle=0.2)
+
+
+@pytest.mark.parametrize("conditions, front_back, words", [
+    ({"top": "no_slip"}, None, "geometry.wall_conditions.top is not a solid wall"),
+    ({"all": "sticky"}, None, "geometry.wall_conditions.all.condition = 'sticky' must be one of"),
+    ({"left": "coulomb"}, None, "geometry.wall_conditions.left.friction_angle is missing"),
+    ({"left": {"condition": "free_slip", "friction_angle": 0.1}}, None, "has no friction"),
+    ({"left": {"condition": "coulomb", "friction_angle": -0.1}}, None, "friction_angle = -0.1 is out of range"),
+    ({"left": 3}, None, "geometry.wall_conditions.left = 3 must be one of"),
+    ({}, {"depth": 0.0, "friction_angle": 0.17}, "geometry.front_back_walls.depth = 0.0 is out of range"),
+    ({}, {"depth": 0.04}, "geometry.front_back_walls.friction_angle is missing"),
+    ({}, {"depth": 0.04, "friction_angle": 0.17, "gap": 1}, "geometry.front_back_walls.gap is not a known key"),
+])
+def test_bad_walls_are_one_line_naming_the_key(conditions, front_back, words):
+    raw = with_changes(("geometry", "wall_conditions"), conditions)
+    if front_back is not None:
+        raw["geometry"]["front_back_walls"] = front_back
+    assert words in error_of(raw)
+
+
+def test_with_overrides_changes_and_removes_tables():
+    raw = with_changes(("geometry", "front_back_walls"), {"depth": 0.04, "friction_angle": 0.17})
+    scene = scene_module.from_dict(raw)
+    changed = scene.with_overrides({"geometry.front_back_walls": None, "numerics.l0": 0.005,
+                                    "geometry.wall_conditions": {"all": "free_slip"}})
+    assert changed.geometry.front_back is None and changed.numerics.l0 == 0.005
+    assert changed.geometry.condition("bottom").condition == "free_slip"
+    assert scene.geometry.front_back is not None  # the original is untouched

@@ -279,6 +279,13 @@ def test_study_cases():
     assert [c.overrides for c in campaign.study_cases("cfl", "s", None, [0.006])] == [
         {"l0": 0.006, "cfl": 0.2}, {"l0": 0.006, "cfl": 0.5}, {"l0": 0.006, "cfl": 1.0}]
     assert [c.overrides["re_over_l0"] for c in campaign.study_cases("kernel_radius", "s")] == [2.1, 3.1, 4.0]
+    walls = campaign.study_cases("walls", "s")
+    assert [c.name for c in walls] == ["walls_no_slip", "walls_coulomb", "walls_coulomb_depth", "walls_free_slip"]
+    assert all(c.overrides == {} for c in walls)
+    assert dict(walls[2].changes)["geometry.front_back_walls"] == {"depth": 0.04, "friction_angle": 0.17}
+    assert dict(walls[0].changes) == {"geometry.wall_conditions": {"all": "no_slip"}, "geometry.front_back_walls": None}
+    with pytest.raises(ValidationError, match="'sticky' is not a wall model; valid: no_slip"):
+        campaign.study_cases("walls", "s", values=["sticky"])
     with pytest.raises(ValidationError, match="unknown study"):
         campaign.study_cases("speed", "s")
     with pytest.raises(ValidationError, match="one spacing"):
@@ -372,3 +379,13 @@ def test_study_values_replace_the_study_settings():
         == ["implicit"]
     with pytest.raises(ValidationError, match="not a number"):
         campaign.study_cases("cfl", "s", values=["fast"])
+
+
+def test_a_walls_variant_reaches_the_scene_that_runs():
+    """The walls study changes tables outside [numerics]: the scene a case runs has them."""
+    no_slip, coulomb, coulomb_depth, free_slip = (campaign._load_scene(case)
+                                                  for case in campaign.study_cases("walls"))
+    assert no_slip.geometry.front_back is None and no_slip.geometry.condition("left").condition == "no_slip"
+    assert coulomb.geometry.front_back is None and coulomb.geometry.condition("bottom").friction_angle == 0.17
+    assert coulomb_depth.geometry.front_back.depth == 0.04
+    assert free_slip.geometry.condition("right").condition == "free_slip"
