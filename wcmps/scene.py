@@ -222,9 +222,13 @@ def load(path: str | Path) -> Scene:
     if not path.is_file():
         raise SceneError(f"scene file {str(path)!r} does not exist")
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"{path}: not UTF-8 text (byte {exc.start}); TOML files are UTF-8") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise SceneError(f"scene file {str(path)!r} cannot be read: {exc.strerror}") from None
     return from_dict(raw, source=str(path))
 
 
@@ -259,6 +263,7 @@ def from_dict(raw: dict[str, Any], source: str = "<dict>") -> Scene:
     geometry = _geometry(raw["geometry"], numerics_values)
     blocks = tuple(_block(i, table, geometry, numerics_values["l0"]) for i, table in enumerate(raw["block"]))
     numerics = _numerics(numerics_values, geometry, blocks)
+    _check_container(geometry, numerics)
     settling = None
     if "settling" in raw:
         settling = Settling(**check_table("settling", raw["settling"], SETTLING_SCHEMA))
@@ -349,6 +354,28 @@ def _block(index: int, table: Any, geometry: Geometry, l0: float) -> Block:
     if x1 - x0 < l0 or y1 - y0 < l0:
         raise SceneError(f"block[{index}] is thinner than one spacing l0 = {l0:g} m")
     return Block(x=(x0, x1), y=(y0, y1))
+
+
+def _check_container(geometry: Geometry, numerics: Numerics) -> None:
+    """The material must have a wall to rest on, and a wall face must lie on the lattice.
+
+    Gravity with a downward component pulls the material through an open bottom: it falls out
+    of the container (the run would stop with "left the domain"). A horizontal component may
+    drive a flow out through an open end (the Herschel-Bulkley channel). The lattice has
+    faces at x = 0 and y = 0; the right and top walls sit on faces only when the width and the
+    height are whole numbers of spacings (otherwise the wall rows shift off the face, or the top
+    row falls outside the band the boundary is built in and is lost)."""
+    if numerics.gravity[1] < 0.0 and "bottom" not in geometry.walls:
+        raise SceneError(f"geometry.walls = {list(geometry.walls)} leaves the bottom open, and numerics.gravity "
+                         f"= {list(numerics.gravity)} pulls the material out through it: add \"bottom\"")
+    l0 = numerics.l0
+    for side, key, length in (("right", "width", geometry.width), ("top", "height", geometry.height)):
+        count = length / l0
+        if side in geometry.walls and abs(count - round(count)) > 1e-6 * max(1.0, count):
+            low, high = math.floor(count) * l0, math.ceil(count) * l0
+            raise SceneError(f"geometry.{key} = {length:g} m is {count:.4g} spacings of numerics.l0 = {l0:g} m; "
+                             f"with a {side} wall it must be a whole number of them (e.g. {low:.6g} or "
+                             f"{high:.6g} m)")
 
 
 def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, ...]) -> Numerics:
