@@ -419,10 +419,13 @@ def initialise(state: State, c: Constants) -> None:
 
 def run(state: State, c: Constants, end_time: float, schedules: list[Schedule],
         final_callbacks: list[Callable[[State, Constants], None]] = (), orifice_may_open: bool = True,
-        wall_time_limit: float | None = None) -> State:
+        wall_time_limit: float | None = None, fresh: bool = True) -> State:
     """Advance to ``end_time``, running the schedules after each step (and at t = start).
     A callback may end the run early by setting ``state.stop_requested``.
     ``orifice_may_open=False`` keeps the plug in place (a settling stage).
+    ``fresh=False`` continues a state restored from a checkpoint taken after a step: no
+    initialisation (it would recompute n and p at the corrected positions, which the next step
+    must not see) and no callbacks at the start; the schedules keep their ``next_time``.
 
     A SimulationError from a step or a safety check propagates after the final callbacks have
     run, so that what was written so far is closed properly.
@@ -430,12 +433,13 @@ def run(state: State, c: Constants, end_time: float, schedules: list[Schedule],
     state.stop_requested = False
     opening = c.orifice is not None and orifice_may_open
     deadline = None if wall_time_limit is None else wallclock.perf_counter() + wall_time_limit
-    initialise(state, c)
-    for s in schedules:
-        if s.interval is not None:
-            s.next_time = state.time
-            s.callback(state, c)
-            s.next_time += s.interval
+    if fresh:
+        initialise(state, c)
+        for s in schedules:
+            if s.interval is not None:
+                s.next_time = state.time
+                s.callback(state, c)
+                s.next_time += s.interval
     try:
         while state.time < end_time * (1 - 1e-12) and not state.stop_requested:
             if opening and not state.orifice_open and state.time >= c.orifice.open_time * (1 - 1e-12):
