@@ -7,6 +7,7 @@ exit with status 2; a run that blows up prints its message and exits with status
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -16,27 +17,65 @@ EXIT_USAGE = 2
 EXIT_FAILED_RUN = 3
 
 
+EXIT_INTERRUPTED = 130
+
+
+def positive_finite(option: str, value: float | None) -> None:
+    """SceneError (one line) unless ``value`` is None or a finite number > 0."""
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise SceneError(f"{option} = {value:g} must be a finite number > 0")
+
+
+def set_threads(threads: int | None, option: str = "--threads") -> None:
+    """Numba threads for this process: 0 or None leaves the default (all cores)."""
+    import numba
+
+    if threads is None or threads == 0:
+        return
+    if threads < 0:
+        raise SceneError(f"{option} = {threads} must be at least 1 (or 0 for all "
+                         f"{numba.config.NUMBA_NUM_THREADS} cores)")
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+
+
 def _run(args: argparse.Namespace) -> int:
     from . import scene as scene_module
-    from .simulate import run_scene
+    from .simulate import resume_run, run_scene
 
-    if args.threads:
-        import numba
-        numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
-    scene = scene_module.load(args.scene)
-    if args.end_time is not None and args.end_time <= 0:
-        raise SceneError(f"--end-time = {args.end_time:g} s must be > 0")
-    result = run_scene(scene, args.out, show_progress=not args.quiet, end_time=args.end_time,
-                       wall_time_limit=args.wall_time_limit)
+    positive_finite("--end-time", args.end_time)
+    positive_finite("--wall-time-limit", args.wall_time_limit)
+    positive_finite("--checkpoint-interval", args.checkpoint_interval)
+    set_threads(args.threads)
+    if args.resume is not None:
+        if args.out is not None or args.overwrite:
+            raise SceneError("--resume DIR continues the run in DIR: it takes no --out or --overwrite")
+        scene = scene_module.load(args.scene) if args.scene else None
+        result = resume_run(args.resume, scene, show_progress=not args.quiet, end_time=args.end_time,
+                            wall_time_limit=args.wall_time_limit, checkpoint_interval=args.checkpoint_interval)
+        scene = None
+    else:
+        if args.scene is None or args.out is None:
+            raise SceneError("wcmps run needs SCENE.toml and --out DIR (or --resume DIR)")
+        scene = scene_module.load(args.scene)
+        result = run_scene(scene, args.out, show_progress=not args.quiet, end_time=args.end_time,
+                           wall_time_limit=args.wall_time_limit, overwrite=args.overwrite,
+                           checkpoint_interval=args.checkpoint_interval)
+    meta = result.metadata
+    for warning in meta.get("warnings", ()):
+        print(f"wcmps: warning: {warning}", file=sys.stderr)
+    if result.status == "interrupted":
+        print(f"wcmps: run {result.message}", file=sys.stderr)
+        print(f"wcmps: output so far is in {result.out_dir}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if result.status != "complete":
         print(f"wcmps: run stopped: {result.message}", file=sys.stderr)
         print(f"wcmps: output so far is in {result.out_dir}", file=sys.stderr)
         return EXIT_FAILED_RUN
-    meta = result.metadata
     cut = meta["particles"]["orifice_effective_width"]
-    if cut is not None and abs(cut - scene.geometry.orifice.width) > 1e-9:
+    orifice = scene.geometry.orifice if scene is not None else None
+    if cut is not None and orifice is not None and abs(cut - orifice.width) > 1e-9:
         print(f"wcmps: note: the orifice was cut as {cut * 1000:.4g} mm (whole lattice columns) for the "
-              f"{scene.geometry.orifice.width * 1000:.4g} mm asked", file=sys.stderr)
+              f"{orifice.width * 1000:.4g} mm asked", file=sys.stderr)
     print(f"wcmps: {meta['steps']} steps to t = {meta['time_reached_s']:.4g} s in {meta['wall_seconds']:.1f} s "
           f"({meta['particles']['total']} particles); results in {result.out_dir}")
     return 0
@@ -122,12 +161,23 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run the scene SCENE.toml. Output: OUT/vtk/particles.pvd (open in ParaView), "
                     "OUT/discharge.csv, OUT/run.json, OUT/scene.toml.",
         epilog="Scene keys (SI units):\n" + help_text())
-    run.add_argument("scene", metavar="SCENE.toml", help="scene file, e.g. validation/cases/dam_break/scene.toml")
-    run.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (created)")
+    run.add_argument("scene", metavar="SCENE.toml", nargs="?", default=None,
+                     help="scene file, e.g. validation/cases/dam_break/scene.toml (with --resume: "
+                          "checked against the scene the run was started with)")
+    run.add_argument("--out", type=str, default=None, metavar="DIR",
+                     help="output directory: new or empty (written as DIR.partial until the run ends)")
+    run.add_argument("--overwrite", action="store_true",
+                     help="replace the earlier run in DIR (only once the new one is complete)")
+    run.add_argument("--resume", type=str, default=None, metavar="DIR",
+                     help="continue the stopped run in DIR from its checkpoint (bit for bit the same "
+                          "result at the same thread count)")
     run.add_argument("--end-time", type=float, default=None, metavar="S", help="override numerics.end_time")
     run.add_argument("--threads", type=int, default=0, metavar="N", help="Numba threads (default: all cores)")
     run.add_argument("--wall-time-limit", type=float, default=None, metavar="S",
                      help="stop (as a failed run, keeping the output) after S seconds of wall time")
+    run.add_argument("--checkpoint-interval", type=float, default=300.0, metavar="S",
+                     help="write a checkpoint every S seconds of wall time (default 300; one is also "
+                          "written on SIGINT/SIGTERM)")
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.set_defaults(handler=_run)
 
@@ -206,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_FAILED_RUN
     except KeyboardInterrupt:
         print("wcmps: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

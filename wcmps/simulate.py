@@ -4,30 +4,51 @@ OUT/scene.toml          copy of the scene as given
 OUT/vtk/particles.pvd   ParaView collection (+ one .vtu per output time)
 OUT/discharge.csv       time, particles and mass inside, discharged mass and rate (per m depth)
 OUT/run.json            version, settings, lattice constants, wall time, steps, dt bounds, status
+OUT/checkpoint.pkl      (a stopped run only) what ``wcmps run --resume OUT`` continues from
 
-run.json is written last with ``"status": "complete"``; a run stopped by a SimulationError writes
-it with ``"status": "failed"`` and the message, keeping the snapshots written before.
+The run is written in OUT.partial and moved into OUT when it ends (``wcmps.output``): OUT is
+new, or an earlier run replaced (``overwrite``) only by a complete one. run.json is written
+last with ``"status": "complete"``; a run stopped by a SimulationError writes it with
+``"status": "failed"`` and the message, keeping the snapshots written before; a run stopped by
+SIGINT/SIGTERM writes a checkpoint and ``"status": "interrupted"`` with the time reached.
+A checkpoint is also written every ``checkpoint_interval`` s of wall time, so that even a run
+killed outright can be resumed; the resumed run is bit for bit the uninterrupted one (same code,
+scene and thread count).
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import platform
-import shutil
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numba
 import numpy as np
 
-from . import __version__, geometry, solver
+from . import __version__, checkpoint, geometry, resources, solver
+from . import scene as scene_module
+from .checkpoint import RunInterrupted, code_version, scene_fingerprint
 from .errors import SimulationError
+from .output import OutputError, OutputFolder
 from .progress import Progress
 from .scene import Scene
-from .vtk_io import SeriesWriter
+from .vtk_io import SeriesWriter, write_pvd
+
+DEFAULT_CHECKPOINT_INTERVAL = 300.0  # s of wall time: a run killed outright loses at most this much
+# Weakly compressible range. The density error of WC-MPS/SPH scales as Ma^2 (Monaghan 1994),
+# Ma = |u| / c0. The design rule c0 = 10 x the expected speed (sound_speed_factor) aims at 1 %;
+# the peak speed is reached in the free jet under an orifice, where it exceeds the free-fall
+# estimate (c0 / peak = 8.7 in a sound draining tank, measured). Warn beyond Ma = 0.2, a density
+# error Ma^2 of 4 %, and likewise when n/n0 itself exceeded 1.05 (a resting column at c0 = 10
+# sqrt(2 g H) is compressed by ~0.5 %, a draining tank reaches 1.5 %); a run at sound_speed = 3
+# (c0 / peak = 2, 19 % compression) is far outside.
+MIN_SOUND_SPEED_RATIO = 5.0
+MAX_WEAK_COMPRESSION = 1.05
 
 DISCHARGE_COLUMNS = ("time_s", "fluid_particles", "mass_inside_kg_per_m", "discharged_mass_kg_per_m",
                      "discharge_rate_kg_per_s_per_m")
@@ -46,14 +67,18 @@ class RunResult:
 
 class DischargeLog:
     """Mass inside the container and discharged through the orifice, per metre of depth.
-    The rate is the finite difference of the discharged mass between log times."""
+    The rate is the finite difference of the discharged mass between log times. ``rows`` given:
+    a resumed run's log, rewritten as it was at the checkpoint."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, rows: list[tuple] | None = None):
         self.path = path
         self.rows: list[tuple] = []
         self._file = open(path, "w", newline="")
         self._writer = csv.writer(self._file)
         self._writer.writerow(DISCHARGE_COLUMNS)
+        for row in rows or ():
+            self._write(row)
+        self._file.flush()
 
     def __call__(self, state: solver.State, c: solver.Constants) -> None:
         inside = state.particles.fluid_count
@@ -61,108 +86,354 @@ class DischargeLog:
         rate = 0.0
         if self.rows and state.time > self.rows[-1][0]:
             rate = (discharged - self.rows[-1][3]) / (state.time - self.rows[-1][0])
-        row = (state.time, inside, inside * c.particle_mass, discharged, rate)
+        self._write((state.time, inside, inside * c.particle_mass, discharged, rate))
+        self._file.flush()
+
+    def _write(self, row: tuple) -> None:
         self.rows.append(row)
         self._writer.writerow([f"{row[0]:.6f}", row[1], f"{row[2]:.6g}", f"{row[3]:.6g}", f"{row[4]:.6g}"])
-        self._file.flush()
 
     def close(self) -> None:
         self._file.close()
 
 
-def prepare_output(out_dir: Path) -> None:
-    """Create OUT, removing the files of an earlier run there (never anything else)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for name in ("run.json", "discharge.csv", "scene.toml"):
-        (out_dir / name).unlink(missing_ok=True)
-    shutil.rmtree(out_dir / "vtk", ignore_errors=True)
+@dataclass
+class Watch:
+    """The largest fluid number density over the run, n/n0 (how far from incompressible)."""
+
+    peak_compression: float = 0.0
+
+    def __call__(self, state: solver.State, c: solver.Constants) -> None:
+        p = state.particles
+        start = p.first_fluid
+        if p.count > start:
+            self.peak_compression = max(self.peak_compression, float(p.number_density[start:].max()) / c.n0)
 
 
-def settle(state: solver.State, c: solver.Constants, settling, show_progress: bool, name: str,
-           wall_time_limit: float | None = None) -> dict:
-    """The settling stage: run with the orifice closed until the mean kinetic energy per unit mass
-    is below the threshold (checked every check_interval) or max_time has passed; then reset the
-    clock so that the discharge starts at t = 0. Returns what happened, for run.json."""
-    progress = Progress(settling.max_time, label=f"{name} settling ", enabled=show_progress)
-    history = []
+@dataclass
+class Driver:
+    """One run: its stages (settling, discharge), writers, checkpoints and interruption.
 
-    def check(state, c):
-        energy = solver.kinetic_energy_per_mass(state)
-        history.append((state.time, energy))
-        if state.time >= settling.min_time * (1 - 1e-9) and energy < settling.kinetic_energy:
-            state.stop_requested = True
+    Everything a resumed run needs besides the state lives here and goes into the checkpoint
+    (``payload``/``restore``), so that the resumed run calls the solver exactly as the
+    uninterrupted one would have."""
 
-    def show(state, c):
-        progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound)
+    scene: Scene
+    work: Path
+    end_time: float
+    info: geometry.GeometryInfo
+    state: solver.State
+    show_progress: bool = True
+    write_vtk: bool = True
+    wall_time_limit: float | None = None
+    checkpoint_interval: float | None = DEFAULT_CHECKPOINT_INTERVAL
+    stage: str = "discharge"
+    watch: Watch = field(default_factory=Watch)
+    settling_history: list = field(default_factory=list)
+    settling: dict | None = None
+    discharge_rows: list = field(default_factory=list)
+    schedule_times: list | None = None  # next_time of the stage's schedules, from a checkpoint
+    wall_before: float = 0.0  # wall seconds of the sessions before this one (a resumed run)
+    sessions: list = field(default_factory=list)  # one entry per resumption
 
-    solver.run(state, c, settling.max_time, [solver.Schedule(check, interval=settling.check_interval),
-                                             solver.Schedule(show, every=1)], orifice_may_open=False,
-               wall_time_limit=wall_time_limit)
-    progress.close()
-    result = {"settled": bool(history) and history[-1][1] < settling.kinetic_energy
-              and state.time >= settling.min_time * (1 - 1e-9),
-              "time_s": state.time, "steps": state.step, "kinetic_energy_per_mass_J_per_kg": history[-1][1],
-              "threshold_J_per_kg": settling.kinetic_energy,
-              "history": [[round(t, 6), e] for t, e in history]}
-    state.time = 0.0
-    state.stop_requested = False
-    return result
+    def __post_init__(self):
+        self.constants = solver.Constants.from_scene(self.scene)
+        self.writer = SeriesWriter(self.work / "vtk", "particles")
+        self.interrupts = checkpoint.Interrupts()
+        self.started = time.perf_counter()
+        self.last_checkpoint = self.started
+        self.schedules: list[solver.Schedule] = []
+        self.log: DischargeLog | None = None
+
+    # -------------------------------------------------------------- checkpoints
+
+    def payload(self) -> dict:
+        """Everything the run needs to continue (module docstring of wcmps.checkpoint)."""
+        return {"code_version": code_version(), "wcmps_version": __version__,
+                "scene_raw": checkpoint.plain(self.scene.raw), "scene_source": self.scene.source,
+                "end_time": self.end_time, "stage": self.stage, "state": self.state,
+                "schedule_times": [s.next_time for s in self.schedules],
+                "vtk_entries": list(self.writer.entries),
+                "discharge_rows": list(self.log.rows) if self.log else [],
+                "settling_history": list(self.settling_history), "settling": self.settling,
+                "watch": asdict(self.watch), "info": self.info, "threads": numba.get_num_threads(),
+                "wall_seconds": self.wall_seconds(), "sessions": list(self.sessions),
+                "write_vtk": self.write_vtk}
+
+    def restore(self, payload: dict) -> None:
+        """Take up a checkpoint: writers as they were, the stage and its schedule times."""
+        self.stage = payload["stage"]
+        self.schedule_times = payload["schedule_times"]
+        self.settling_history = payload["settling_history"]
+        self.settling = payload["settling"]
+        self.discharge_rows = payload["discharge_rows"]
+        self.watch = Watch(**payload["watch"])
+        self.wall_before = payload["wall_seconds"]
+        self.write_vtk = payload["write_vtk"]
+        self.sessions = payload["sessions"] + [{"resumed_at_time_s": self.state.time, "stage": self.stage,
+                                                 "step": self.state.step, "threads": numba.get_num_threads(),
+                                                 "threads_before": payload["threads"]}]
+        entries = [tuple(entry) for entry in payload["vtk_entries"]]
+        self.writer.entries = entries
+        # snapshots written after the checkpoint are written again by the resumed run
+        keep = {name for _, name in entries}
+        for stale in self.writer.directory.glob(f"{self.writer.name}_*.vtu"):
+            if stale.name not in keep:
+                stale.unlink()
+        if entries:
+            write_pvd(self.writer.directory / f"{self.writer.name}.pvd", entries)
+
+    def save_checkpoint(self) -> None:
+        checkpoint.save(self.work, self.payload())
+        self.last_checkpoint = time.perf_counter()
+
+    def guard(self, state: solver.State, c: solver.Constants) -> None:
+        """After each step (the last callback): stop on SIGINT/SIGTERM with a checkpoint, and
+        write one every checkpoint_interval s. Not at a step that ends its stage (a settled
+        fill): the next stage's first step does it."""
+        if state.stop_requested:
+            return
+        if self.interrupts.requested:
+            self.save_checkpoint()
+            raise RunInterrupted(f"interrupted by {self.interrupts.requested}")
+        if (self.checkpoint_interval is not None
+                and time.perf_counter() - self.last_checkpoint >= self.checkpoint_interval):
+            self.save_checkpoint()
+
+    def wall_seconds(self) -> float:
+        return self.wall_before + time.perf_counter() - self.started
+
+    def _use(self, schedules: list[solver.Schedule]) -> bool:
+        """Make these the stage's schedules; True if the stage starts fresh (not restored)."""
+        self.schedules = schedules
+        if self.schedule_times is None:
+            return True
+        for schedule, next_time in zip(schedules, self.schedule_times):
+            schedule.next_time = next_time
+        self.schedule_times = None
+        return False
+
+    def _show(self, progress: Progress):
+        def show(state, c):
+            progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound)
+        return show
+
+    # -------------------------------------------------------------- stages
+
+    def settle(self) -> None:
+        """The settling stage: run with the orifice closed until the mean kinetic energy per
+        unit mass is below the threshold (checked every check_interval) or max_time has passed;
+        then reset the clock so that the discharge starts at t = 0."""
+        settling, state, c = self.scene.settling, self.state, self.constants
+        progress = Progress(settling.max_time, label=f"{self.scene.name} settling ", enabled=self.show_progress)
+        history = self.settling_history
+
+        def check(state, c):
+            energy = solver.kinetic_energy_per_mass(state)
+            history.append((state.time, energy))
+            if state.time >= settling.min_time * (1 - 1e-9) and energy < settling.kinetic_energy:
+                state.stop_requested = True
+
+        fresh = self._use([solver.Schedule(check, interval=settling.check_interval),
+                           solver.Schedule(self._show(progress), every=1), solver.Schedule(self.watch, every=1),
+                           solver.Schedule(self.guard, every=1)])
+        try:
+            solver.run(state, c, settling.max_time, self.schedules, orifice_may_open=False,
+                       wall_time_limit=self.wall_time_limit, fresh=fresh)
+        finally:
+            progress.close()
+        self.settling = {"settled": bool(history) and history[-1][1] < settling.kinetic_energy
+                         and state.time >= settling.min_time * (1 - 1e-9),
+                         "time_s": state.time, "steps": state.step,
+                         "kinetic_energy_per_mass_J_per_kg": history[-1][1],
+                         "threshold_J_per_kg": settling.kinetic_energy,
+                         "history": [[round(t, 6), e] for t, e in history]}
+        state.time = 0.0
+        state.stop_requested = False
+        self.stage = "discharge"
+
+    def discharge(self) -> None:
+        """The run proper, to end_time: snapshots, the discharge log, progress."""
+        state, c, numerics = self.state, self.constants, self.scene.numerics
+        self.log = DischargeLog(self.work / "discharge.csv", self.discharge_rows)
+        progress = Progress(self.end_time, label=f"{self.scene.name} ", enabled=self.show_progress)
+        self.progress = progress
+        fresh = self._use([solver.Schedule(self.write_snapshot, interval=numerics.output_interval),
+                           solver.Schedule(self.log, interval=numerics.output_interval / 5),
+                           solver.Schedule(self._show(progress), every=1), solver.Schedule(self.watch, every=1),
+                           solver.Schedule(self.guard, every=1)])
+        try:
+            solver.run(state, c, self.end_time, self.schedules, final_callbacks=[lambda s, c: self.log.close()],
+                       wall_time_limit=self.wall_time_limit, fresh=fresh)
+        finally:
+            progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound,
+                            force=True)
+            progress.close()
+
+    def write_snapshot(self, state, c) -> None:
+        if self.write_vtk:
+            self.writer.write(state.time, state.particles)
+
+    def execute(self, folder: OutputFolder) -> "RunResult":
+        """Run the remaining stages, write run.json, move the output into place."""
+        status, message = "complete", ""
+        state = self.state
+        try:
+            with self.interrupts:
+                if self.stage == "settling":
+                    self.settle()
+                self.discharge()
+        except SimulationError as exc:
+            status, message = "failed", str(exc)
+            self.write_snapshot(state, self.constants)  # the state that failed, for inspection in ParaView
+        except MemoryError:
+            status, message = "failed", (f"at step {state.step}, t = {state.time:.6g} s: out of memory "
+                                         f"({state.particles.count} particles); raise numerics.l0")
+        except RunInterrupted as exc:
+            status = "interrupted"
+            message = (f"{exc} at t = {state.time:.6g} s ({self.stage}, step {state.step}); continue with "
+                       f"wcmps run --resume {folder.target}")
+        wall = self.wall_seconds()
+        metadata = _metadata(self.scene, self.info, self.constants, state, wall, status, message, self.end_time)
+        metadata.update(self.extra_metadata(status))
+        write_json(self.work / "run.json", metadata)
+        if status == "complete":
+            (self.work / checkpoint.CHECKPOINT_FILE).unlink(missing_ok=True)
+        where = folder.commit(status == "complete")
+        return RunResult(where, status, message, state.step, state.time, wall, metadata)
+
+    def extra_metadata(self, status: str) -> dict:
+        """What run.json says beyond the run's statistics: settling, fingerprints, resumptions,
+        the fill and the warnings about the weakly-compressible range."""
+        c, state = self.constants, self.state
+        fill = fill_error(self.scene, self.info)
+        warnings = []
+        if fill["relative_mass_error"] is not None and abs(fill["relative_mass_error"]) > 1e-9:
+            warnings.append(f"the blocks are not whole numbers of spacings l0 = {c.l0:g} m: the particles "
+                            f"carry {100 * fill['relative_mass_error']:+.2f} % of the blocks' mass")
+        ratio = c.c0 / state.peak_speed if state.peak_speed > 0 else math.inf
+        if ratio < MIN_SOUND_SPEED_RATIO:
+            warnings.append(f"c0 / peak speed = {ratio:.3g} < {MIN_SOUND_SPEED_RATIO:g} (Mach {1 / ratio:.2g}): "
+                            "outside the weakly-compressible range; raise numerics.sound_speed")
+        if self.watch.peak_compression > MAX_WEAK_COMPRESSION:
+            warnings.append(f"the number density reached {self.watch.peak_compression:.3f} n0 > "
+                            f"{MAX_WEAK_COMPRESSION:g} n0: outside the weakly-compressible range; raise "
+                            "numerics.sound_speed")
+        stored = self.work / checkpoint.CHECKPOINT_FILE
+        return {"settling": self.settling, "stage": self.stage, "peak_compression_n_over_n0": self.watch.peak_compression,
+                "fill": fill, "warnings": warnings, "code_version": code_version(),
+                "scene_fingerprint": scene_fingerprint(self.scene.raw, self.end_time),
+                "resumed": self.sessions,
+                "checkpoint": checkpoint.CHECKPOINT_FILE if status != "complete" and stored.exists() else None}
+
+
+def fill_error(scene: Scene, info: geometry.GeometryInfo) -> dict:
+    """The area of the blocks (their union, m^2) against the area the fluid particles carry,
+    n l0^2: they differ when a block is not a whole number of spacings."""
+    xs = sorted({v for b in scene.blocks for v in b.x})
+    ys = sorted({v for b in scene.blocks for v in b.y})
+    area = 0.0
+    for x0, x1 in zip(xs, xs[1:]):
+        for y0, y1 in zip(ys, ys[1:]):
+            middle = (0.5 * (x0 + x1), 0.5 * (y0 + y1))
+            if any(b.x[0] <= middle[0] <= b.x[1] and b.y[0] <= middle[1] <= b.y[1] for b in scene.blocks):
+                area += (x1 - x0) * (y1 - y0)
+    carried = info.fluid * scene.numerics.l0 ** 2
+    return {"block_area_m2": area, "particle_area_m2": carried,
+            "relative_mass_error": (carried - area) / area if area > 0 else None}
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Strict JSON (NaN and infinities as null), written atomically."""
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(json.dumps(_finite(data), indent=2, allow_nan=False))
+    os.replace(temporary, path)
+
+
+def _finite(value):
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(item) for item in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _scene_text(scene: Scene) -> bytes | None:
+    """The scene file's bytes, read before anything is written (the file may lie in OUT)."""
+    if scene.source not in ("<string>", "<dict>") and Path(scene.source).is_file():
+        return Path(scene.source).read_bytes()
+    return None
 
 
 def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end_time: float | None = None,
-              write_vtk: bool = True, wall_time_limit: float | None = None) -> RunResult:
+              write_vtk: bool = True, wall_time_limit: float | None = None, overwrite: bool = False,
+              checkpoint_interval: float | None = DEFAULT_CHECKPOINT_INTERVAL) -> RunResult:
     """Build the particles of ``scene``, run it to ``end_time`` (default: the scene's) and write
-    the results to ``out_dir``. A run its time-step bounds make too long is refused with a
-    SceneError before anything is written; a blow-up raises nothing: the result says ``failed``.
-    ``wall_time_limit`` (s) stops each stage that runs longer (as a failure, with a message)."""
-    out_dir = Path(out_dir)
+    the results to ``out_dir``. A run its time-step bounds make too long, or whose particles
+    would not fit in memory, is refused with a SceneError before anything is written, as is an
+    ``out_dir`` that holds an earlier run (unless ``overwrite``) or anything else
+    (``wcmps.output``). A blow-up raises nothing: the result says ``failed``; SIGINT/SIGTERM:
+    ``interrupted``. ``wall_time_limit`` (s) stops each stage that runs longer (as a failure,
+    with a message); ``checkpoint_interval`` (s of wall time, None: only when interrupted)."""
     end_time = scene.numerics.end_time if end_time is None else end_time
     constants = solver.Constants.from_scene(scene)
     settle_time = scene.settling.max_time if scene.settling is not None else 0.0
     solver.check_feasible(constants, end_time + settle_time)
-    particles, info = geometry.build(scene)
-    state = solver.new_state(particles)
-
-    prepare_output(out_dir)
-    if scene.source not in ("<string>", "<dict>") and Path(scene.source).is_file():
-        shutil.copyfile(scene.source, out_dir / "scene.toml")
-    writer = SeriesWriter(out_dir / "vtk", "particles")
-    log = DischargeLog(out_dir / "discharge.csv")
-    progress = Progress(end_time, label=f"{scene.name} ", enabled=show_progress)
-    started = time.perf_counter()
-
-    def write_snapshot(state, c):
-        if write_vtk:
-            writer.write(state.time, state.particles)
-
-    def show(state, c):
-        progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound)
-
-    schedules = [
-        solver.Schedule(write_snapshot, interval=scene.numerics.output_interval),
-        solver.Schedule(log, interval=scene.numerics.output_interval / 5),
-        solver.Schedule(show, every=1),
-    ]
-    status, message = "complete", ""
-    settling = None
+    resources.check_memory(scene)
+    text = _scene_text(scene)
+    folder = OutputFolder(out_dir, "run", overwrite=overwrite)
+    work = folder.open()
     try:
-        if scene.settling is not None:
-            settling = settle(state, constants, scene.settling, show_progress, scene.name, wall_time_limit)
-        solver.run(state, constants, end_time, schedules, final_callbacks=[lambda s, c: log.close()],
-                   wall_time_limit=wall_time_limit)
-    except SimulationError as exc:
-        status, message = "failed", str(exc)
-        write_snapshot(state, constants)  # the state that failed, for inspection in ParaView
+        particles, info = geometry.build(scene)
+        if text is not None:
+            (work / "scene.toml").write_bytes(text)
+        driver = Driver(scene, work, end_time, info, solver.new_state(particles), show_progress, write_vtk,
+                        wall_time_limit, checkpoint_interval,
+                        stage="settling" if scene.settling is not None else "discharge")
+        return driver.execute(folder)
     finally:
-        progress.update(state.time, state.step, state.particles.count, state.last_dt, state.last_bound, force=True)
-        progress.close()
-    wall = time.perf_counter() - started
-    metadata = _metadata(scene, info, constants, state, wall, status, message, end_time)
-    metadata["settling"] = settling
-    temporary = out_dir / "run.json.tmp"
-    temporary.write_text(json.dumps(metadata, indent=2))
-    os.replace(temporary, out_dir / "run.json")
-    return RunResult(out_dir, status, message, state.step, state.time, wall, metadata)
+        folder.release()
+
+
+def resume_run(out_dir: str | Path, scene: Scene | None = None, show_progress: bool = True,
+               end_time: float | None = None, wall_time_limit: float | None = None,
+               checkpoint_interval: float | None = DEFAULT_CHECKPOINT_INTERVAL) -> RunResult:
+    """Continue the stopped run of ``out_dir`` (in OUT.partial or OUT) from its checkpoint.
+    ``scene``, if given, must be the scene the run was started with; the code must be the same
+    (OutputError, one line, otherwise). ``end_time``: a later end than the run's."""
+    folder = OutputFolder(out_dir, "run", resume=True)
+    work = folder.open()
+    try:
+        if not (work / checkpoint.CHECKPOINT_FILE).is_file():
+            status = _status(work)
+            raise OutputError(f"{work} has no {checkpoint.CHECKPOINT_FILE} to resume from"
+                              + (f" (run.json: status {status})" if status else ""))
+        payload = checkpoint.load(work)
+        checkpoint.check_same_code(payload, work)
+        if scene is not None and checkpoint.plain(scene.raw) != payload["scene_raw"]:
+            key = checkpoint.first_difference(checkpoint.plain(scene.raw), payload["scene_raw"])
+            raise OutputError(f"{scene.source} differs from the scene the run in {work} was started with "
+                              f"(at {key}); resume without a scene, or start a new run")
+        ran = scene_module.from_dict(payload["scene_raw"], source=payload["scene_source"])
+        end_time = payload["end_time"] if end_time is None else end_time
+        if end_time < payload["state"].time and payload["stage"] == "discharge":
+            raise OutputError(f"--end-time = {end_time:g} s lies before the checkpoint's t = "
+                              f"{payload['state'].time:g} s")
+        driver = Driver(ran, work, end_time, payload["info"], payload["state"], show_progress,
+                        wall_time_limit=wall_time_limit, checkpoint_interval=checkpoint_interval)
+        driver.restore(payload)
+        return driver.execute(folder)
+    finally:
+        folder.release()
+
+
+def _status(folder: Path) -> str | None:
+    try:
+        return json.loads((folder / "run.json").read_text()).get("status")
+    except (OSError, ValueError):
+        return None
 
 
 def _metadata(scene, info, c, state, wall, status, message, end_time) -> dict:
