@@ -18,10 +18,19 @@ Output (OUT, default ``results/campaign``)::
                                  data/<case or reference>/ (the observables' CSV and VTK the
                                  report was built from)
 
-The report folder is written as ``OUT/report.partial`` and renamed when complete, and an older
-``OUT/report`` is removed when a campaign starts: a folder named ``report`` is always a complete
-report of the latest campaign. Bad input (a missing reference, a series without the needed
-fields, times outside the run) is refused with a ValidationError, one line, before any case runs.
+The report folder is written as ``OUT/report.partial`` and swapped in for the older
+``OUT/report`` only when complete: a folder named ``report`` is always a complete report, and
+a campaign that stops (a scheduler that cannot be reached, SIGINT) leaves the older one as it
+was. OUT is locked for the campaign (``wcmps.output``): a second campaign into it is refused.
+
+A campaign continues where an earlier one into the same OUT stopped: a case whose folder holds
+a complete run of the same scene (overrides and end time included) and code version is reused,
+an interrupted one is resumed from its checkpoint; ``rerun`` runs them again. SIGINT/SIGTERM
+stop a campaign promptly: queued cases are cancelled and running ones are interrupted (they
+write a checkpoint), and no report is written (CampaignInterrupted).
+
+Bad input (a missing reference, a series without the needed fields, times outside the run, an
+address that is no scheduler) is refused with a ValidationError, one line, before any case runs.
 """
 
 from __future__ import annotations
@@ -29,8 +38,11 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
+import signal
 import sys
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -90,8 +102,10 @@ class Case:
 @dataclass
 class CaseOutcome:
     """What a case gave: status complete / failed (the run stopped or its output was unusable) /
-    refused (the scene or its dt bounds were refused up front), the message, the run folder,
-    run statistics and, when complete, its observables."""
+    refused (the scene or its dt bounds were refused up front) / interrupted (stopped by a
+    signal, with a checkpoint) / cancelled (queued when the campaign stopped), the message, the
+    run folder, run statistics (``stats["run"]``: new, reused or resumed) and, when complete,
+    its observables."""
 
     case: Case
     status: str
@@ -232,26 +246,69 @@ def _stats(metadata: dict) -> dict:
             "l0_m": numerics.get("l0"), "re_over_l0": numerics.get("re_over_l0"), "cfl": numerics.get("cfl"),
             "orifice_width_m": particles.get("orifice_effective_width"),
             "viscosity_treatment": numerics.get("viscosity_treatment"),
-            "time_reached_s": metadata.get("time_reached_s")}
+            "time_reached_s": metadata.get("time_reached_s"),
+            "fill_mass_error": (metadata.get("fill") or {}).get("relative_mass_error"),
+            "warnings": "; ".join(metadata.get("warnings") or ())}
+
+
+def earlier_run(run_dir: str | Path, scene, end_time: float | None) -> str | None:
+    """What an earlier campaign left for this case in ``run_dir``: "complete" or "interrupted"
+    (resumable: a checkpoint is there) when its run.json names the same scene fingerprint and
+    code version, else None (run it afresh)."""
+    from wcmps.checkpoint import CHECKPOINT_FILE, code_version, scene_fingerprint
+    from wcmps.output import partial_folder
+
+    end_time = scene.numerics.end_time if end_time is None else end_time
+    wanted = scene_fingerprint(scene.raw, end_time)
+    for folder in (partial_folder(Path(run_dir).resolve()), Path(run_dir)):
+        try:
+            meta = json.loads((folder / "run.json").read_text())
+        except (OSError, ValueError):
+            continue
+        if meta.get("scene_fingerprint") != wanted or meta.get("code_version") != code_version():
+            return None
+        if meta.get("status") == "complete" and folder == Path(run_dir):
+            return "complete"
+        if meta.get("status") == "interrupted" and (folder / CHECKPOINT_FILE).is_file():
+            return "interrupted"
+        return None
+    return None
 
 
 def run_case(case: Case, run_dir: str, grid, kernel_width: float, plan: obs.Plan,
-             window: tuple[float, float], threads: int | None = None, show_progress: bool = False) -> CaseOutcome:
-    """Run one case into ``run_dir``, extract its observables (written to run_dir/observables)
+             window: tuple[float, float], threads: int | None = None, show_progress: bool = False,
+             rerun: bool = False) -> CaseOutcome:
+    """Run one case into ``run_dir`` (or reuse / resume what an earlier campaign left there,
+    unless ``rerun``: ``earlier_run``), extract its observables (written to run_dir/observables)
     and return the outcome. A refused scene or a stopped run is an outcome, not an exception.
     show_progress: the run's progress line on this process's stderr (a single local case)."""
     from wcmps.errors import SceneError
-    from wcmps.simulate import run_scene
+    from wcmps.simulate import resume_run, run_scene
 
     threads = _limit_threads(threads)
+    how = "new"
     try:
         scene = _load_scene(case)
-        result = run_scene(scene, run_dir, show_progress=show_progress, end_time=case.end_time)
+        earlier = None if rerun else earlier_run(run_dir, scene, case.end_time)
+        if earlier == "complete":
+            how, metadata = "reused", json.loads((Path(run_dir) / "run.json").read_text())
+            status, message = "complete", ""
+        else:
+            if earlier == "interrupted":
+                how = "resumed"
+                result = resume_run(run_dir, scene, show_progress=show_progress, end_time=case.end_time)
+            else:
+                # the campaign owns its case folders: an earlier, different run there is replaced
+                result = run_scene(scene, run_dir, show_progress=show_progress, end_time=case.end_time,
+                                   overwrite=True)
+            metadata, status, message = result.metadata, result.status, result.message
     except SceneError as refusal:
-        return CaseOutcome(case, "refused", str(refusal), run_dir, {"threads": threads})
-    stats = _stats(result.metadata)
-    if result.status != "complete":
-        return CaseOutcome(case, "failed", result.message, run_dir, stats)
+        return CaseOutcome(case, "refused", str(refusal), run_dir, {"threads": threads, "run": how})
+    stats = {**_stats(metadata), "run": how}
+    if status == "interrupted":
+        return CaseOutcome(case, "interrupted", message, run_dir, stats)
+    if status != "complete":
+        return CaseOutcome(case, "failed", message, run_dir, stats)
     try:
         observed = obs.observe_particle_run(run_dir, grid, kernel_width, plan, window)
     except ValidationError as problem:
@@ -271,47 +328,163 @@ def _say(progress: bool, text: str) -> None:
 def _outcome_line(outcome: CaseOutcome) -> str:
     wall = outcome.stats.get("wall_seconds")
     timing = f" in {wall:.1f} s" if wall is not None else ""
-    return f"{outcome.case.name}: {outcome.status}{timing}" + (f" ({outcome.message})" if outcome.message else "")
+    how = outcome.stats.get("run")
+    how = f" [{how}]" if how in ("reused", "resumed") else ""
+    return (f"{outcome.case.name}: {outcome.status}{timing}{how}"
+            + (f" ({outcome.message})" if outcome.message else ""))
 
 
-def run_local(jobs: list[tuple], workers: int, threads: int, progress: bool) -> list[CaseOutcome]:
+class CampaignInterrupted(Exception):
+    """SIGINT/SIGTERM stopped the campaign; ``outcomes`` are the cases as they ended (complete,
+    interrupted with a checkpoint, cancelled before they started)."""
+
+    def __init__(self, signal_name: str, outcomes: list[CaseOutcome]):
+        super().__init__(f"interrupted by {signal_name}")
+        self.outcomes = outcomes
+
+
+def _worker_signals() -> None:
+    """Initializer of a local worker: SIGINT and SIGTERM are remembered, not fatal, between and
+    before runs (a Ctrl-C reaches the whole process group; the campaign's process decides), so
+    that a case that starts after the signal stops at its first step with a checkpoint."""
+    from wcmps.checkpoint import remember_signals
+
+    remember_signals()
+
+
+def _collect(future, job: tuple) -> CaseOutcome:
+    """A finished future's outcome; a worker that died or a cancelled case as an outcome too."""
+    from concurrent.futures import CancelledError
+
+    try:
+        return future.result()
+    except CancelledError:
+        return CaseOutcome(job[0], "cancelled", "the campaign stopped before this case started", job[1])
+    except Exception as problem:  # a worker process that died (BrokenProcessPool) or a bug in it
+        return CaseOutcome(job[0], "failed", f"{type(problem).__name__}: {problem}", job[1])
+
+
+def run_local(jobs: list[tuple], workers: int, threads: int, progress: bool, rerun: bool = False) -> list[CaseOutcome]:
     """Each job (run_case's arguments) in a spawned process of a pool of ``workers``. A single
-    job shows its run's progress line (the worker shares this terminal); several would garble it."""
+    job shows its run's progress line (the worker shares this terminal); several would garble it.
+    SIGINT/SIGTERM: cancel the queued jobs, interrupt the running ones, raise CampaignInterrupted."""
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    from wcmps.checkpoint import Interrupts
 
     outcomes: dict[int, CaseOutcome] = {}
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with Interrupts() as interrupts, ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_signals) as pool:
         single = progress and len(jobs) == 1
-        futures = {pool.submit(run_case, *job, threads, single): index for index, job in enumerate(jobs)}
-        for future in as_completed(futures):
-            outcomes[futures[future]] = future.result()
-            _say(progress, _outcome_line(outcomes[futures[future]]))
+        futures = {pool.submit(run_case, *job, threads, single, rerun): index for index, job in enumerate(jobs)}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for future in done:
+                outcomes[futures[future]] = _collect(future, jobs[futures[future]])
+                _say(progress, _outcome_line(outcomes[futures[future]]))
+            if interrupts.requested and pending:
+                _say(progress, f"{interrupts.requested}: cancelling the queued cases, interrupting the running ones")
+                for future in pending:
+                    future.cancel()
+                # no public API signals a pool's workers; each running case answers SIGTERM with a
+                # checkpoint at the end of its step, an idle worker remembers it (_worker_signals)
+                for process in list(getattr(pool, "_processes", {}).values()):
+                    if process.is_alive():
+                        os.kill(process.pid, signal.SIGTERM)
+                for future in pending:
+                    outcomes[futures[future]] = _collect(future, jobs[futures[future]])
+                pending = set()
+        if interrupts.requested:
+            raise CampaignInterrupted(interrupts.requested, [outcomes[index] for index in range(len(jobs))])
     return [outcomes[index] for index in range(len(jobs))]
 
 
-def run_dask(jobs: list[tuple], address: str, threads: int | None, progress: bool,
-             connect_timeout: str = "10s") -> list[CaseOutcome]:
-    """Each job a task on the Dask distributed scheduler at ``address``; results gathered here.
-    The workers need this package installed; each writes its run under the path it is given
-    (on its own file system), and the observables come back with the result."""
+SCHEDULER_ADDRESS = re.compile(r"^(?:(?:tcp|tls|ws|wss|ucx)://)?(?:\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):\d{1,5}$")
+
+
+def check_scheduler_address(address: str) -> None:
+    """ValidationError (one line) for an address that is not [tcp://]host:port."""
+    if not SCHEDULER_ADDRESS.match(address or ""):
+        raise ValidationError(f"--scheduler {address!r} is not a scheduler address; give "
+                              "tcp://host:port, e.g. tcp://127.0.0.1:8786")
+
+
+def connect_scheduler(address: str, timeout: float = 10.0):
+    """A Dask Client of the scheduler at ``address``, or a ValidationError (one line) within
+    ``timeout`` s. distributed's own timeout does not cover a server that accepts and never
+    answers (it hangs), and a server that answers in another protocol makes it read a garbage
+    frame length (MemoryError): the connection is made in a daemon thread, abandoned when late,
+    and any failure is one line."""
+    check_scheduler_address(address)
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise ValidationError("--scheduler needs Dask distributed: pip install 'wcmps[distributed]'") from None
-    try:
-        client = Client(address, timeout=connect_timeout)
-    except (OSError, TimeoutError) as problem:
-        raise ValidationError(f"cannot reach the Dask scheduler at {address}: {problem}") from None
-    with client:
-        futures = [client.submit(run_case, *job, threads, pure=False, key=f"wcmps-case-{job[0].name}-{time.time_ns()}")
-                   for job in jobs]
+    box: dict[str, Any] = {}
+
+    def connect():
+        try:
+            box["client"] = Client(address, timeout=f"{timeout}s")
+        except BaseException as problem:  # MemoryError included: a non-Dask answer
+            box["error"] = problem
+
+    thread = threading.Thread(target=connect, name="wcmps-connect", daemon=True)
+    thread.start()
+    thread.join(timeout + 2.0)
+    if thread.is_alive():
+        raise ValidationError(f"the Dask scheduler at {address} did not answer within {timeout:g} s")
+    if "error" in box:
+        problem = box["error"]
+        if isinstance(problem, (OSError, TimeoutError)):
+            raise ValidationError(f"cannot reach the Dask scheduler at {address}: {problem}") from None
+        if isinstance(problem, MemoryError):  # a garbage frame length: another protocol answered
+            raise ValidationError(f"{address} did not answer as a Dask scheduler (it speaks another "
+                                  "protocol)") from None
+        text = str(problem).splitlines()[0][:160] if str(problem) else ""
+        raise ValidationError(f"{address} did not answer as a Dask scheduler ({type(problem).__name__}"
+                              + (f": {text}" if text else "") + ")") from None
+    return box["client"]
+
+
+def run_dask(jobs: list[tuple], address: str, threads: int | None, progress: bool,
+             connect_timeout: str | float = 10.0, rerun: bool = False, client=None) -> list[CaseOutcome]:
+    """Each job a task on the Dask distributed scheduler at ``address``; results gathered here.
+    The workers need this package installed; each writes its run under the path it is given
+    (on its own file system), and the observables come back with the result. SIGINT/SIGTERM
+    cancel the tasks (Dask cannot stop a task that has started: it runs on, unobserved) and
+    raise CampaignInterrupted."""
+    from wcmps.checkpoint import Interrupts
+
+    if client is None:
+        seconds = float(str(connect_timeout).rstrip("s"))
+        client = connect_scheduler(address, seconds)
+    from distributed import wait
+
+    outcomes: dict[int, CaseOutcome] = {}
+    with client, Interrupts() as interrupts:
+        futures = [client.submit(run_case, *job, threads, False, rerun, pure=False,
+                                 key=f"wcmps-case-{job[0].name}-{time.time_ns()}") for job in jobs]
         order = {future.key: index for index, future in enumerate(futures)}
-        outcomes: dict[int, CaseOutcome] = {}
-        for future in as_completed(futures):
-            outcome = future.result()
-            outcomes[order[future.key]] = outcome
-            _say(progress, _outcome_line(outcome))
+        pending = set(futures)
+        while pending and not interrupts.requested:
+            try:
+                done, pending = wait(list(pending), timeout=0.5, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                continue
+            for future in done:
+                index = order[future.key]
+                outcomes[index] = _collect(future, jobs[index])
+                _say(progress, _outcome_line(outcomes[index]))
+        if interrupts.requested:
+            client.cancel(list(pending))
+            for future in pending:
+                index = order[future.key]
+                outcomes[index] = CaseOutcome(jobs[index][0], "cancelled", "cancelled on the Dask cluster",
+                                              jobs[index][1])
+            raise CampaignInterrupted(interrupts.requested, [outcomes[index] for index in range(len(jobs))])
     return [outcomes[index] for index in range(len(jobs))]
 
 
@@ -347,28 +520,45 @@ def load_cases(cases: list[Case]) -> tuple[dict, dict[str, str]]:
 
 
 def execute(jobs: list[tuple], scheduler: str | None, workers: int | None, threads: int | None,
-            progress: bool) -> tuple[list[CaseOutcome], str]:
-    """Run the jobs on Dask (``scheduler``) or local processes; the outcomes and a description
-    of the executor for the report."""
+            progress: bool, rerun: bool = False, client=None) -> tuple[list[CaseOutcome], str]:
+    """Run the jobs on Dask (``scheduler``, through ``client`` if connected already) or local
+    processes; the outcomes and a description of the executor for the report."""
     if scheduler:
         _say(progress, f"{len(jobs)} case(s) on the Dask scheduler at {scheduler}")
-        return run_dask(jobs, scheduler, threads, progress), f"Dask distributed at {scheduler}"
+        return (run_dask(jobs, scheduler, threads, progress, rerun=rerun, client=client),
+                f"Dask distributed at {scheduler}")
     cores = os.cpu_count() or 1
     workers = max(1, min(workers or cores, len(jobs)))
     threads = threads or max(1, cores // workers)   # workers x threads <= cores
     _say(progress, f"{len(jobs)} case(s) on {workers} local process(es), {threads} thread(s) each")
-    return run_local(jobs, workers, threads, progress), f"local processes ({workers} x {threads} threads)"
+    return run_local(jobs, workers, threads, progress, rerun), f"local processes ({workers} x {threads} threads)"
+
+
+def _swap_in(staging: Path, final: Path) -> None:
+    """Put the complete new report in place of the older one, removing the older one last."""
+    if not final.exists():
+        os.replace(staging, final)
+        return
+    older = final.with_name(f"{final.name}.old-{os.getpid()}")
+    os.replace(final, older)
+    os.replace(staging, final)
+    shutil.rmtree(older)
 
 
 def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENCE, out: str | Path = DEFAULT_OUT,
                  study: str | None = None, workers: int | None = None, threads: int | None = None,
                  scheduler: str | None = None, band: float = obs.DEFAULT_BAND,
                  surface_times: Sequence[float] | None = None, velocity_time: float | None = None,
-                 progress: bool = True) -> CampaignResult:
+                 progress: bool = True, rerun: bool = False) -> CampaignResult:
     """Check everything, run the cases, score them against the reference and write the report.
 
     workers: local processes (default: one per case up to the cores); threads: Numba threads
-    per case (default: cores / workers; on Dask: the worker's cores / its task slots)."""
+    per case (default: cores / workers; on Dask: the worker's cores / its task slots); rerun:
+    run every case even when OUT holds a finished run of it (module docstring)."""
+    from wcmps.output import OutputFolder
+
+    folder = OutputFolder(out, "campaign", resume=True)  # an earlier campaign in OUT is continued
+    folder.check()
     out = Path(out)
     reference = obs.load_reference(reference_dir)
     scenes, refused = load_cases(cases)
@@ -380,29 +570,38 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
         check_times(plan, end_times[name], scene.numerics.output_interval, reference)
     window = obs.steady_window(min(end_time, float(reference.discharge.time[-1])), plan.steady_start, plan.steady_end)
     reference_observed = obs.observe_reference(reference, plan, window)
+    # the scheduler is reached before anything is written: one that cannot be leaves OUT as it was
+    client = connect_scheduler(scheduler) if scheduler else None
 
-    # the input is good: from here on the cases overwrite their folders, so an older report
-    # would no longer describe them
-    final, staging = out / "report", out / "report.partial"
-    shutil.rmtree(final, ignore_errors=True)
-    shutil.rmtree(staging, ignore_errors=True)
-    jobs = [(case, str(out / "cases" / case.name), reference.grid, reference.kernel_width, plan, window)
-            for case in cases if case.name in scenes]
-    started = time.perf_counter()
-    ran, executor = execute(jobs, scheduler, workers, threads, progress)
-    by_name = {outcome.case.name: outcome for outcome in ran}
-    outcomes = [by_name.get(case.name) or CaseOutcome(case, "refused", refused[case.name], "")
-                for case in cases]
+    try:
+        folder.open()
+    except Exception:
+        if client is not None:
+            client.close()
+        raise
+    try:
+        final, staging = out / "report", out / "report.partial"
+        jobs = [(case, str(out / "cases" / case.name), reference.grid, reference.kernel_width, plan, window)
+                for case in cases if case.name in scenes]
+        started = time.perf_counter()
+        ran, executor = execute(jobs, scheduler, workers, threads, progress, rerun, client)
+        by_name = {outcome.case.name: outcome for outcome in ran}
+        outcomes = [by_name.get(case.name) or CaseOutcome(case, "refused", refused[case.name], "")
+                    for case in cases]
 
-    context = {"study": study, "study_label": STUDIES[study].label if study else None,
-               "reference": str(reference.folder), "reference_wall_seconds": reference.metadata.get("wall_time_s"),
-               "reference_ranks": reference.metadata.get("ranks"), "reference_depth_m": reference.depth,
-               "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
-               "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,
-               "campaign_wall_seconds": time.perf_counter() - started, "executor": executor,
-               "command": " ".join(sys.argv) if sys.argv else ""}
-    scores = write_report_folder(staging, reference_observed, outcomes, context)
-    os.replace(staging, final)
+        context = {"study": study, "study_label": STUDIES[study].label if study else None,
+                   "reference": str(reference.folder), "reference_wall_seconds": reference.metadata.get("wall_time_s"),
+                   "reference_ranks": reference.metadata.get("ranks"), "reference_depth_m": reference.depth,
+                   "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
+                   "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,
+                   "campaign_wall_seconds": time.perf_counter() - started, "executor": executor,
+                   "command": " ".join(sys.argv) if sys.argv else ""}
+        # a report.partial left by an earlier campaign that failed while writing it is ours to replace
+        shutil.rmtree(staging, ignore_errors=True)
+        scores = write_report_folder(staging, reference_observed, outcomes, context)
+        _swap_in(staging, final)
+    finally:
+        folder.release()
     return CampaignResult(report_dir=final, outcomes=outcomes, scores=scores)
 
 
@@ -477,7 +676,8 @@ def convergence(rows: list[dict], finest: int = 3) -> list[dict]:
 CASE_COLUMNS = ("case", "setting", "status", "message", "l0_m", "orifice_width_m", "re_over_l0", "cfl",
                 "viscosity_treatment",
                 "end_time_s", "time_reached_s", "wall_seconds", "steps", "particles", "fluid_particles",
-                "particle_steps_per_second", "mean_neighbours", "threads", "steady_rate_kg_per_s_per_m")
+                "particle_steps_per_second", "mean_neighbours", "threads", "steady_rate_kg_per_s_per_m",
+                "run", "fill_mass_error", "warnings")
 METRIC_COLUMNS = ("case", "observable", "time_s", "level_m", "nrmse", "reading", "points")
 
 
@@ -554,10 +754,17 @@ def _finite(value):
 def campaign_cli(args) -> int:
     """``wcmps campaign`` / ``wcmps validate silo``: 0 when a report was written with at least
     one complete case, 3 when no case completed (the report then says why)."""
+    from wcmps.output import check_target
+
     for name in ("end_time", "band", "velocity_time"):
         value = getattr(args, name, None)
-        if value is not None and value <= 0:
-            raise ValidationError(f"--{name.replace('_', '-')} = {value:g} must be > 0")
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ValidationError(f"--{name.replace('_', '-')} = {value:g} must be a finite number > 0")
+    check_target(args.out)
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
+    if args.threads is not None and args.threads < 1:
+        raise ValidationError(f"--threads = {args.threads} must be at least 1")
     if args.l0 and min(args.l0) <= 0:
         raise ValidationError("--l0 values must be > 0 (m)")
     if args.workers is not None and args.workers < 1:
@@ -566,10 +773,18 @@ def campaign_cli(args) -> int:
     if values and not args.study:
         raise ValidationError("--values needs --study")
     cases = study_cases(args.study, args.scene, args.end_time, args.l0, values)
-    result = run_campaign(cases, args.reference or DEFAULT_REFERENCE, args.out, study=args.study,
-                          workers=args.workers, threads=args.threads, scheduler=args.scheduler,
-                          band=args.band or obs.DEFAULT_BAND,
-                          surface_times=args.times, velocity_time=args.velocity_time, progress=not args.quiet)
+    try:
+        result = run_campaign(cases, args.reference or DEFAULT_REFERENCE, args.out, study=args.study,
+                              workers=args.workers, threads=args.threads, scheduler=args.scheduler,
+                              band=args.band or obs.DEFAULT_BAND, surface_times=args.times,
+                              velocity_time=args.velocity_time, progress=not args.quiet,
+                              rerun=getattr(args, "rerun", False))
+    except CampaignInterrupted as stop:
+        for outcome in stop.outcomes:
+            print(f"  {_outcome_line(outcome)}")
+        print(f"campaign {stop}: no report written (an older one is kept); run the same command again to "
+              "continue (finished cases are reused, interrupted ones resumed)", file=sys.stderr)
+        return 130
     complete = [o for o in result.outcomes if o.status == "complete"]
     for outcome in result.outcomes:
         print(f"  {_outcome_line(outcome)}")

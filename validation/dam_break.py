@@ -139,7 +139,8 @@ def validate(scene, out_dir: Path, show_progress: bool = True) -> dict:
     out_dir = Path(out_dir)
     column_width, _ = column_of(scene)
     experiments = read_martin_moyce()
-    result = run_scene(scene, out_dir, show_progress=show_progress)
+    # the validation owns its folder (default results/dam_break): a rerun replaces its earlier run
+    result = run_scene(scene, out_dir, show_progress=show_progress, overwrite=True)
     if result.status != "complete":
         raise RuntimeError(f"the dam-break run stopped: {result.message}")
     n0 = lattice_constants(scene.numerics.l0, scene.numerics.re).n0

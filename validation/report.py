@@ -299,6 +299,9 @@ def blocks(folder: Path) -> list:
     failures = [case for case in cases if case["status"] != "complete"]
     for case in failures:
         content.append(Paragraph(f"Case {case['case']} ({case['setting']}) {case['status']}: {case['message']}"))
+    for case in cases:
+        if case.get("warnings"):
+            content.append(Paragraph(f"Case {case['case']} ({case['setting']}): {case['warnings']}."))
     if not complete:
         content.append(Paragraph("No case completed, so nothing was compared with the reference."))
         return content

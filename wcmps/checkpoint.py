@@ -114,15 +114,32 @@ def check_same_code(payload: dict, path: Path) -> None:
                           f"this is {code_version()}: a resumed run would differ; start it again with --overwrite")
 
 
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_remembered: list[str] = []  # signals that arrived while remember_signals() was in force
+
+
+def _remember(number, frame):
+    _remembered.append(signal.Signals(number).name)
+
+
+def remember_signals() -> None:
+    """From now on SIGINT/SIGTERM outside a run are remembered instead of ending the process;
+    the next run (:class:`Interrupts`) then stops at its first step. For a campaign's worker
+    processes, which must answer the campaign's SIGTERM with a checkpoint, not by dying."""
+    for number in SIGNALS:
+        signal.signal(number, _remember)
+
+
 class Interrupts:
     """While active, SIGINT and SIGTERM set ``requested`` (the signal's name) instead of
-    stopping the process mid-step; a second one raises KeyboardInterrupt. Outside the main
-    thread (where handlers cannot be installed) it does nothing."""
+    stopping the process mid-step; a second one raises KeyboardInterrupt. A signal remembered
+    before (``remember_signals``) counts as the first. Outside the main thread (where handlers
+    cannot be installed) it does nothing."""
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = SIGNALS
 
     def __init__(self):
-        self.requested: str | None = None
+        self.requested: str | None = _remembered[-1] if _remembered else None
         self._previous: dict = {}
 
     def _handle(self, number, frame):

@@ -223,9 +223,12 @@ def build_parser() -> argparse.ArgumentParser:
                                "--values 2.1 4.0")
     campaign.add_argument("--scene", type=Path, default=None, metavar="SCENE.toml",
                           help="scene to run (default validation/cases/silo/scene.toml)")
-    campaign.add_argument("--out", type=Path, default=Path("results/campaign"), metavar="DIR",
+    campaign.add_argument("--out", type=str, default="results/campaign", metavar="DIR",
                           help="output directory (default results/campaign)")
     campaign.add_argument("--quiet", action="store_true", help="no progress lines")
+    campaign.add_argument("--rerun", action="store_true",
+                          help="run every case again, even one OUT holds a finished run of (same scene and "
+                               "code version: reused by default; an interrupted one is resumed)")
     _add_silo_options(campaign)
     campaign.set_defaults(handler=_campaign)
     return parser

@@ -85,6 +85,8 @@ def kind_of(folder: Path) -> str | None:
             return None
     if (folder / "run.json").is_file():
         return "run"
+    if (folder / "cases").is_dir() or (folder / "report").is_dir():
+        return "campaign"  # written before campaigns had a marker
     return None
 
 

@@ -251,7 +251,7 @@ def test_times_outside_the_run_are_one_line_before_anything_runs(tiny_scene, sel
 
 def test_a_report_that_fails_midway_leaves_nothing_looking_complete(tiny_scene, self_reference, tmp_path,
                                                                     monkeypatch):
-    """An older complete report is removed when the campaign starts running, and a failure while
+    """An older complete report stays until the new one is complete, and a failure while
     writing the new one leaves only report.partial, without report.md."""
     old = tmp_path / "report"
     old.mkdir()
@@ -265,7 +265,7 @@ def test_a_report_that_fails_midway_leaves_nothing_looking_complete(tiny_scene, 
     with pytest.raises(RuntimeError, match="plotting failed"):
         campaign.run_campaign([campaign.Case("same", str(tiny_scene), (), 0.05)], self_reference, tmp_path,
                               threads=1, progress=False)
-    assert not old.exists()
+    assert (old / "report.md").read_text() == "an older campaign's report\n"
     assert (tmp_path / "report.partial" / "metrics.csv").is_file()
     assert not (tmp_path / "report.partial" / "report.md").exists()
 
