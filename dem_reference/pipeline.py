@@ -358,20 +358,52 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--times", type=float, nargs="*",
                         help="field times to keep with --reduce (s; default: all)")
     parser.add_argument("--dry-run", action="store_true",
-                        help="write the LIGGGHTS input into OUT and print the derived numbers, "
-                             "without running")
+                        help="write the LIGGGHTS input into OUT (new or empty) and print the derived "
+                             "numbers, without running")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="with --dry-run: replace an earlier dry run in OUT (never a finished run)")
     return parser
 
 
+RANKS_RANGE = (1, 256)  # the [dem] ranks key's range
+
+
+def check_ranks(ranks: int | None) -> None:
+    """SceneError (one line) for a rank count LIGGGHTS cannot start with."""
+    low, high = RANKS_RANGE
+    if ranks is not None and not low <= ranks <= high:
+        raise SceneError(f"--ranks = {ranks} must be an integer in [{low}, {high}]")
+
+
+def prepare_dry_run(out: Path, overwrite: bool) -> None:
+    """A dry run writes a new folder: refuse (SceneError, one line) an OUT that holds anything,
+    except, with ``overwrite``, an earlier dry run (its input files and dem_setup.json only: a
+    folder with run_metadata.json, fields or particles is a finished reference, never replaced)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise SceneError(f"--out {out} is a file, not a folder")
+    if not out.exists() or not any(out.iterdir()):
+        return
+    finished = [name for name in (RUN_METADATA, "fields", "particles", "discharge.csv", LIGGGHTS_FOLDER)
+                if (out / name).exists()]
+    if finished:
+        raise SceneError(f"--out {out} holds a DEM run ({finished[0]}); a dry run writes a new or empty folder")
+    if not (out / SETUP_FILE).is_file():
+        raise SceneError(f"--out {out} holds files that are not a dry run; a dry run writes a new or empty folder")
+    if not overwrite:
+        raise SceneError(f"--out {out} holds an earlier dry run; pass --overwrite to replace it")
+
+
 def main(argv: Sequence[str] | None = None,
-         setup_loader: Callable[[Path], DemSetup] | None = None) -> int:
+         setup_loader: Callable[[Path], DemSetup] | None = None, error_prefix: str = "error: ") -> int:
     """``wcmps dem SCENE.toml --out DIR [--ranks N]``; returns the exit status.
 
     setup_loader turns a scene path into a DemSetup (the CLI passes the scene glue). Errors
-    are printed as one line on stderr.
+    are printed as one line on stderr, starting with ``error_prefix``.
     """
     arguments = _parser().parse_args(argv)
     try:
+        check_ranks(arguments.ranks)
         if arguments.reduce:
             if not arguments.reference:
                 raise SceneError("--reduce needs --reference DIR")
@@ -393,6 +425,7 @@ def main(argv: Sequence[str] | None = None,
         else:
             raise SceneError("give a scene file or --default-silo")
         if arguments.dry_run:
+            prepare_dry_run(Path(arguments.out), arguments.overwrite)
             write_run_directory(setup, arguments.out)
             save_setup(Path(arguments.out) / SETUP_FILE, setup)
             print(json.dumps(setup.summary()["derived"], indent=2))
@@ -401,7 +434,7 @@ def main(argv: Sequence[str] | None = None,
                                  resume=arguments.resume,
                                  particle_vtk=not arguments.no_particle_vtk)
     except (SceneError, LiggghtsError, FileExistsError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"{error_prefix}{error}", file=sys.stderr)
         return 2 if isinstance(error, SceneError) else 1
     rate = metadata["steady_discharge"].get("rate_kg_s")
     print(f"DEM reference written to {arguments.out}: {metadata['particle_count_inserted']} "

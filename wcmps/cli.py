@@ -86,7 +86,7 @@ def _dem(arguments: list[str]) -> int:
     from dem_reference.from_scene import setup_from_scene_file
     from dem_reference.pipeline import main as dem_main
 
-    return dem_main(arguments, setup_loader=setup_from_scene_file)
+    return dem_main(arguments, setup_loader=setup_from_scene_file, error_prefix="wcmps: error: ")
 
 
 def _validate(args: argparse.Namespace) -> int:
