@@ -378,10 +378,10 @@ def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end
     ``interrupted``. ``wall_time_limit`` (s) stops each stage that runs longer (as a failure,
     with a message); ``checkpoint_interval`` (s of wall time, None: only when interrupted)."""
     end_time = scene.numerics.end_time if end_time is None else end_time
+    resources.check_memory(scene)
     constants = solver.Constants.from_scene(scene)
     settle_time = scene.settling.max_time if scene.settling is not None else 0.0
     solver.check_feasible(constants, end_time + settle_time)
-    resources.check_memory(scene)
     text = _scene_text(scene)
     folder = OutputFolder(out_dir, "run", overwrite=overwrite)
     work = folder.open()
