@@ -282,9 +282,12 @@ def run_case(case: Case, run_dir: str, grid, kernel_width: float, plan: obs.Plan
     unless ``rerun``: ``earlier_run``), extract its observables (written to run_dir/observables)
     and return the outcome. A refused scene or a stopped run is an outcome, not an exception.
     show_progress: the run's progress line on this process's stderr (a single local case)."""
+    from wcmps.checkpoint import pending_signal
     from wcmps.errors import SceneError
     from wcmps.simulate import resume_run, run_scene
 
+    if pending_signal():  # the campaign stopped while this case waited in the worker's queue
+        return CaseOutcome(case, "cancelled", "the campaign stopped before this case started", run_dir)
     threads = _limit_threads(threads)
     how = "new"
     try:
@@ -412,13 +415,17 @@ def check_scheduler_address(address: str) -> None:
                               "tcp://host:port, e.g. tcp://127.0.0.1:8786")
 
 
-def connect_scheduler(address: str, timeout: float = 10.0):
+SCHEDULER_TIMEOUT = 10.0  # s a scheduler has to answer
+
+
+def connect_scheduler(address: str, timeout: float | None = None):
     """A Dask Client of the scheduler at ``address``, or a ValidationError (one line) within
     ``timeout`` s. distributed's own timeout does not cover a server that accepts and never
     answers (it hangs), and a server that answers in another protocol makes it read a garbage
     frame length (MemoryError): the connection is made in a daemon thread, abandoned when late,
     and any failure is one line."""
     check_scheduler_address(address)
+    timeout = SCHEDULER_TIMEOUT if timeout is None else timeout
     try:
         from distributed import Client
     except ImportError:
@@ -450,7 +457,7 @@ def connect_scheduler(address: str, timeout: float = 10.0):
 
 
 def run_dask(jobs: list[tuple], address: str, threads: int | None, progress: bool,
-             connect_timeout: str | float = 10.0, rerun: bool = False, client=None) -> list[CaseOutcome]:
+             connect_timeout: str | float | None = None, rerun: bool = False, client=None) -> list[CaseOutcome]:
     """Each job a task on the Dask distributed scheduler at ``address``; results gathered here.
     The workers need this package installed; each writes its run under the path it is given
     (on its own file system), and the observables come back with the result. SIGINT/SIGTERM
@@ -459,7 +466,7 @@ def run_dask(jobs: list[tuple], address: str, threads: int | None, progress: boo
     from wcmps.checkpoint import Interrupts
 
     if client is None:
-        seconds = float(str(connect_timeout).rstrip("s"))
+        seconds = None if connect_timeout is None else float(str(connect_timeout).rstrip("s"))
         client = connect_scheduler(address, seconds)
     from distributed import wait
 

@@ -115,7 +115,7 @@ def check_same_code(payload: dict, path: Path) -> None:
 
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
-_remembered: list[str] = []  # signals that arrived while remember_signals() was in force
+_remembered: list[str] = []  # signals that arrived since remember_signals() was called
 
 
 def _remember(number, frame):
@@ -123,11 +123,17 @@ def _remember(number, frame):
 
 
 def remember_signals() -> None:
-    """From now on SIGINT/SIGTERM outside a run are remembered instead of ending the process;
-    the next run (:class:`Interrupts`) then stops at its first step. For a campaign's worker
-    processes, which must answer the campaign's SIGTERM with a checkpoint, not by dying."""
+    """From now on every SIGINT/SIGTERM is remembered for the life of the process, in a run or
+    between runs (instead of ending the process): a run stops at its next step, and the next
+    one at its first (``pending_signal``). For a campaign's worker processes, which must answer
+    the campaign's SIGTERM with a checkpoint, not by dying, and start no case after it."""
     for number in SIGNALS:
         signal.signal(number, _remember)
+
+
+def pending_signal() -> str | None:
+    """The signal remembered since ``remember_signals`` (None if none, or not remembering)."""
+    return _remembered[-1] if _remembered else None
 
 
 class Interrupts:
@@ -139,13 +145,15 @@ class Interrupts:
     SIGNALS = SIGNALS
 
     def __init__(self):
-        self.requested: str | None = _remembered[-1] if _remembered else None
+        self.requested: str | None = pending_signal()
         self._previous: dict = {}
 
     def _handle(self, number, frame):
         if self.requested is not None:
             raise KeyboardInterrupt
         self.requested = signal.Signals(number).name
+        if self._previous.get(number) is _remember:
+            _remember(number, frame)
 
     def __enter__(self) -> "Interrupts":
         if threading.current_thread() is threading.main_thread():
