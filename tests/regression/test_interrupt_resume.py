@@ -165,3 +165,44 @@ def test_resume_refuses_another_scene_or_code(scene_file, tmp_path, one_thread, 
     assert "\n" not in error and "a resumed run would differ" in error
     assert (out / checkpoint.CHECKPOINT_FILE).read_bytes() == saved
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+
+
+SETTLING = SCENE.replace("open_time = 0.02\n", "") + """
+[settling]
+min_time = 0.05
+max_time = 0.1
+kinetic_energy = 1e-9
+"""
+
+
+class InterruptAfter:
+    """Stands in for checkpoint.Interrupts: SIGINT 'arrives' after ``steps`` steps (the driver
+    asks once per step)."""
+
+    def __init__(self, steps):
+        self.steps, self.asked = steps, 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        pass
+
+    @property
+    def requested(self):
+        self.asked += 1
+        return "SIGINT" if self.asked >= self.steps else None
+
+
+def test_a_run_interrupted_while_settling_resumes_identically(tmp_path, monkeypatch, one_thread):
+    scene = scene_module.loads(SETTLING)
+    reference = run_scene(scene, tmp_path / "reference", show_progress=False, checkpoint_interval=None)
+    assert reference.status == "complete" and reference.metadata["settling"]["steps"] > 400
+    monkeypatch.setattr(checkpoint, "Interrupts", lambda: InterruptAfter(300))
+    stopped = run_scene(scene, tmp_path / "run", show_progress=False, checkpoint_interval=None)
+    assert stopped.status == "interrupted" and stopped.steps == 300
+    assert stopped.metadata["stage"] == "settling" and stopped.metadata["settling"] is None
+    monkeypatch.undo()
+    resumed = resume_run(tmp_path / "run", show_progress=False)
+    assert resumed.metadata["settling"] == reference.metadata["settling"]
+    assert_same_run(tmp_path / "run", tmp_path / "reference")
