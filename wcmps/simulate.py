@@ -257,7 +257,6 @@ class Driver:
         state, c, numerics = self.state, self.constants, self.scene.numerics
         self.log = DischargeLog(self.work / "discharge.csv", self.discharge_rows)
         progress = Progress(self.end_time, label=f"{self.scene.name} ", enabled=self.show_progress)
-        self.progress = progress
         fresh = self._use([solver.Schedule(self.write_snapshot, interval=numerics.output_interval),
                            solver.Schedule(self.log, interval=numerics.output_interval / 5),
                            solver.Schedule(self._show(progress), every=1), solver.Schedule(self.watch, every=1),
@@ -319,6 +318,10 @@ class Driver:
             warnings.append(f"the number density reached {self.watch.peak_compression:.3f} n0 > "
                             f"{MAX_WEAK_COMPRESSION:g} n0: outside the weakly-compressible range; raise "
                             "numerics.sound_speed")
+        changed = [s for s in self.sessions if s["threads"] != s["threads_before"]]
+        if changed:
+            warnings.append(f"resumed on {changed[0]['threads']} thread(s) after {changed[0]['threads_before']}: "
+                            "bit-for-bit equality with an uninterrupted run holds only at one thread count")
         stored = self.work / checkpoint.CHECKPOINT_FILE
         return {"settling": self.settling, "stage": self.stage, "peak_compression_n_over_n0": self.watch.peak_compression,
                 "fill": fill, "warnings": warnings, "code_version": code_version(),
