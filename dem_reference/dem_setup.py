@@ -23,10 +23,6 @@ from wcmps.errors import SceneError
 from .options import MATCH_BULK, DemOptions, is_prime
 
 STANDARD_GRAVITY = 9.81  # m/s^2, the scenes' |g|
-# A slot narrower than a few grains arches and jams for good: the Beverloo law (the rate the
-# reference is compared on) holds from about 5 d, and 2-D hoppers jam with certainty below
-# about 3 d (To, Lai & Pak 2001). Refuse below 3 d, where the reference would measure a jam.
-MIN_ORIFICE_GRAINS = 3.0
 # LIGGGHTS needs about 1 kB per grain and the default 250,000-grain silo takes hours on 2
 # cores; 1e7 grains (~10 GB, weeks) is beyond any reference this package is meant to make.
 MAX_GRAINS = 10_000_000
@@ -152,10 +148,6 @@ class DemSetup:
                              "nominal_packing_fraction < 0.75")
         for name in ("output_interval", "end_time", "restart_interval"):
             _whole_multiple(f"dem setup: {name}", getattr(self, name), self.thermo_interval)
-        if self.orifice_width < MIN_ORIFICE_GRAINS * self.grain_diameter:
-            raise SceneError(f"dem setup: the orifice ({self.orifice_width:g} m) must be at least "
-                             f"{MIN_ORIFICE_GRAINS:g} grain diameters ({MIN_ORIFICE_GRAINS * self.grain_diameter:g} m "
-                             f"for dem.grain_diameter = {self.grain_diameter:g} m): narrower slots jam")
         if self.particle_count > MAX_GRAINS:
             raise SceneError(f"dem setup: {self.particle_count:.3g} grains of dem.grain_diameter = "
                              f"{self.grain_diameter:g} m fill the silo, over the limit of {MAX_GRAINS:.0e}; "

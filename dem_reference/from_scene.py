@@ -14,6 +14,12 @@ from wcmps.scene import Scene, load
 
 from .dem_setup import DemSetup
 
+# A slot narrower than a few grains arches and jams for good: the Beverloo law (the rate the
+# reference is compared on) holds from about 5 d, and 2-D hoppers jam with certainty below
+# about 3 d (To, Lai & Pak 2001). A scene's reference is refused below 3 d, where it would
+# measure a jam, not a discharge (a DemSetup built directly may keep a silo shut on purpose).
+MIN_ORIFICE_GRAINS = 3.0
+
 
 def setup_from_scene(scene: Scene) -> DemSetup:
     """The DemSetup of a silo scene; SceneError if the scene cannot be a DEM silo."""
@@ -24,6 +30,10 @@ def setup_from_scene(scene: Scene) -> DemSetup:
         raise SceneError(f"a DEM reference needs material.friction_angle; rheology "
                          f"{scene.material.rheology!r} has none")
     dem = scene.dem
+    if orifice.width < MIN_ORIFICE_GRAINS * dem.grain_diameter:
+        raise SceneError(f"geometry.orifice.width = {orifice.width:g} m must be at least {MIN_ORIFICE_GRAINS:g} "
+                         f"grain diameters ({MIN_ORIFICE_GRAINS * dem.grain_diameter:g} m for dem.grain_diameter = "
+                         f"{dem.grain_diameter:g} m): a narrower slot jams")
     return DemSetup.from_options(
         dem,
         width=scene.geometry.width,

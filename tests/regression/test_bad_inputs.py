@@ -85,7 +85,7 @@ CASES = [
     ("dem ranks 0", SILO, ["dem", "{scene}", "--out", "{out}", "--ranks", "0"],
      "--ranks = 0 must be an integer in [1, 256]"),
     ("dem grain wider than a third of the orifice", silo_with_dem("grain_diameter = 0.02\ndepth = 0.1"),
-     ["dem", "{scene}", "--out", "{out}", "--dry-run"], "must be at least 3 grain diameters"),
+     ["dem", "{scene}", "--out", "{out}", "--dry-run"], "must be at least 3 grain diameters (0.06 m"),
     ("dem 2e9 grains", silo_with_dem("grain_diameter = 0.0001"), ["dem", "{scene}", "--out", "{out}", "--dry-run"],
      "1.99e+09 grains"),
 ]
