@@ -14,12 +14,12 @@ from .errors import SceneError
 from .geometry import boundary_rows
 from .scene import Scene
 
-# Resident memory per particle during a run. Measured (peak RSS of a tank run, 2 cores, numba
-# 0.68): 0.55 kB per particle between 32,000 and 125,000 particles with the explicit viscous term
-# (the particle arrays ~110 B, the Verlet list ~36 neighbours x 4 B plus its build buffers, the
-# step's (N, 2) temporaries); the implicit solve's CG vectors and the VTK writer's copies come on
-# top. 1 kB covers both with a margin.
-BYTES_PER_PARTICLE = 1024
+# Resident memory per particle during a run. Measured (peak RSS of a tank run on one thread,
+# numba 0.68, slope between 32,400 and 124,800 particles): 0.55 kB per particle with the explicit
+# viscous term (the particle arrays ~110 B, the Verlet list ~36 neighbours x 4 B plus its build
+# buffers, the step's (N, 2) temporaries), 1.1 kB with the implicit one (its CG vectors and
+# matrix coefficients). 1.5 kB covers both with a margin.
+BYTES_PER_PARTICLE = 1536
 BASE_BYTES = 300 * 2**20  # the interpreter, numpy, numba and the compiled kernels
 MEMORY_SHARE = 0.8  # of the memory available now: leave room for the rest of the machine
 
