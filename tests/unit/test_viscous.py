@@ -70,9 +70,10 @@ def test_system_is_symmetric_positive_definite(condition, component):
     assert np.linalg.eigvalsh(a).min() > 0.99  # I + positive semi-definite
 
 
-def test_wall_conditions_change_only_the_tangential_diagonal():
-    """Along the bed's normal (y) every condition couples the wall like no slip; along its
-    tangent (x) free slip removes the wall coupling and a Coulomb factor s scales it by s."""
+def test_wall_conditions_set_the_wall_part_of_each_diagonal():
+    """No slip couples the wall to both components alike; a free-slip or Coulomb wall has no
+    viscous grip on the normal component (y for the bed: it pushes only through its pressure);
+    along the tangent (x) free slip has no coupling and a Coulomb factor s scales the no-slip one."""
     position, is_fluid, mu, nl, scale, frame = system()
     n = position.shape[0]
     start = int((~is_fluid).sum())
@@ -84,8 +85,8 @@ def test_wall_conditions_change_only_the_tangential_diagonal():
                                   start, n, np.zeros(nl.neighbours.size), diagonal)
         diagonals[name] = diagonal[start:]
     no_slip, free_slip, coulomb = diagonals["no_slip"], diagonals["free_slip"], diagonals["coulomb"]
-    assert np.array_equal(no_slip[:, 1], free_slip[:, 1]) and np.array_equal(no_slip[:, 1], coulomb[:, 1])
     assert np.array_equal(no_slip[:, 0], no_slip[:, 1])
+    assert np.array_equal(free_slip[:, 1], coulomb[:, 1]) and np.array_equal(free_slip[:, 0], free_slip[:, 1])
     wall_part = no_slip[:, 0] - free_slip[:, 0]
     assert wall_part.max() > 0 and wall_part.min() >= 0
     # the sums differ only in rounding (each diagonal sums terms up to 1e9 apart)
