@@ -1,87 +1,14 @@
-"""Wall conditions (no_slip, free_slip, coulomb) and the front/back-wall friction of a quasi-2-D
-cell, on a rigid block: analytic answers of a sliding body.
-
-The block: 100 x 20 mm (50 x 10 particles, l0 = 2 mm) of a Newtonian material at 1e3 Pa s, so
-stiff that it deforms by under 1 % in the 0.2 s of a test (its spreading rate under its own weight
-is about rho g H / (4 mu) = 0.05 1/s), on a long bed (walls = ["bottom"], free ends). It first
-settles for 0.1 s on a level bed, then the bed is tilted to theta by turning gravity,
-g = 9.81 (sin theta, -cos theta). Its mean velocity along the bed is sampled every 10 ms and the
-acceleration fitted over 0.05-0.2 s (after the tilt's start-up transient).
-
-Expected (rigid block, friction coefficient tan(delta)):
-    free_slip  a = g sin(theta)
-    coulomb    a = g (sin(theta) - tan(delta) cos(theta)) for theta > delta; at rest for theta < delta
-    no_slip    it creeps only by shear
-"""
+"""Wall conditions and front/back-wall friction on a rigid block (validation/sliding_block.py
+describes the block and the analytic answers)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from wcmps import boundaries, geometry, scene as scene_module, solver
-
-G = 9.81
-RHO = 1000.0
-DELTA = 0.17  # rad, Table 1's wall friction angle (9.74 degrees)
-L0, LENGTH, HEIGHT = 0.002, 0.1, 0.02
-
-
-def block_scene(theta_deg: float, bed: str, front_back: str = "", viscosity: float = 1e3):
-    theta = math.radians(theta_deg)
-    return scene_module.loads(f"""
-[scene]
-name = "block"
-[geometry]
-width = 0.6
-height = 0.1
-walls = ["bottom"]
-[geometry.wall_conditions]
-bottom = {bed}
-{front_back}
-[[block]]
-x = [0.02, {0.02 + LENGTH}]
-y = [0.0, {HEIGHT}]
-[material]
-density = {RHO}
-rheology = "newtonian"
-viscosity = {viscosity}
-[numerics]
-l0 = {L0}
-sound_speed = 10.0
-cfl = 0.5
-gravity = [{G * math.sin(theta)}, {-G * math.cos(theta)}]
-end_time = 0.2
-output_interval = 0.01
-viscosity_treatment = "implicit"
-""")
-
-
-COULOMB_BED = f'{{ condition = "coulomb", friction_angle = {DELTA} }}'
-
-
-def mean_velocity(state):
-    p = state.particles
-    return p.velocity[p.first_fluid:].mean(axis=0)
-
-
-def slide(theta_deg: float, bed: str, end: float = 0.2):
-    """Settle on a level bed, tilt, run ``end`` s; returns (times, mean velocity along the bed)."""
-    particles, _ = geometry.build(block_scene(0.0, bed))
-    state = solver.new_state(particles)
-    solver.run(state, solver.Constants.from_scene(block_scene(0.0, bed)), 0.1, [])
-    state.time = 0.0
-    samples = []
-    tilted = solver.Constants.from_scene(block_scene(theta_deg, bed))
-    solver.run(state, tilted, end, [solver.Schedule(lambda s, c: samples.append((s.time, mean_velocity(s)[0])),
-                                                    interval=0.01)])
-    t, u = np.array(samples).T
-    return t, u, state
-
-
-def acceleration(t, u):
-    late = t >= 0.05 - 1e-9
-    return float(np.polyfit(t[late], u[late], 1)[0])
+from validation.sliding_block import (COULOMB_BED, DELTA, G, acceleration, decelerate, predicted_deceleration,
+                                      slide)
+from wcmps import boundaries
 
 
 @pytest.fixture(scope="module")
@@ -112,8 +39,9 @@ def test_no_slip_block_only_creeps():
 
 def test_coulomb_block_rests_below_the_friction_angle():
     """theta = 8 degrees < delta = 9.74 degrees: the friction holds it. "At rest": no acceleration
-    (|a| below 1 % of g sin(theta)) and a speed under 1 % of what free slip would give after
-    0.2 s (2.7 mm/s; measured: a = -5e-4 m/s^2, 4 mm/s... see the assert)."""
+    (|a| below 1 % of g sin(theta), the free-slip value) and a speed under 2 % of the free-slip
+    speed after 0.2 s, 5.5 mm/s: what is left of the tilt's start-up jolt and the block's slow
+    spreading (measured: a = -5e-4 m/s^2, 4 mm/s)."""
     t, u, _ = slide(8.0, COULOMB_BED)
     free = G * math.sin(math.radians(8.0))
     assert abs(acceleration(t, u)) < 0.01 * free
@@ -161,34 +89,15 @@ def test_front_back_friction_decelerates_a_block_and_stops_it():
     its deceleration is a = 2 tan(delta) <p_mech> / (rho T), <p_mech> the block's mean smoothed
     pressure, so the momentum it takes away in each interval must equal that impulse (tolerance
     3 %: the pressure is sampled every 10 ms, the friction acts every step); the block stops at
-    v0^2 / (2 a) and never moves backwards. For hydrostatic pressure a = tan(delta) g H / T =
-    0.84 m/s^2; the block's own pressure is lower (a free-standing viscous body, see above) and
-    so is its deceleration, the ratio is reported in the issue note."""
+    v0 / a (10 %: the sampling interval against a stop time of about 0.5 s) and never moves
+    backwards. For hydrostatic pressure a = tan(delta) g H / T = 0.84 m/s^2; the block's own
+    pressure is lower (a free-standing viscous body), so is its deceleration: the ratio is in the
+    issue note (benchmarks/wall_friction.py)."""
     depth = 0.04
-    front_back = f"[geometry.front_back_walls]\ndepth = {depth}\nfriction_angle = {DELTA}"
-    scene = block_scene(0.0, '"free_slip"', front_back=front_back)
-    particles, _ = geometry.build(scene)
-    state = solver.new_state(particles)
-    c = solver.Constants.from_scene(scene)
-    solver.run(state, solver.Constants.from_scene(block_scene(0.0, '"free_slip"')), 0.1, [])  # settle, no friction
-    state.time = 0.0
-    p = state.particles
-    p.velocity[p.first_fluid:, 0] += 0.3
-    samples = []
-
-    def record(s, c):
-        nl = solver.ensure_neighbours(s, c, 0.0)
-        q = s.particles
-        mech = np.zeros(q.count)
-        from wcmps import operators
-        operators.mech_pressure(q.position, q.pressure, nl.offsets, nl.neighbours, c.re, q.first_fluid, q.count, mech)
-        samples.append((s.time, mean_velocity(s)[0], float(mech[q.first_fluid:].mean())))
-
-    solver.run(state, c, 0.5, [solver.Schedule(record, interval=0.01)])
-    t, u, mech = np.array(samples).T
+    t, u, mech = decelerate(depth)
     assert u.min() >= -1e-4  # never backwards (noise of the pressure field aside)
     moving = u > 0.02
-    predicted = 2 * math.tan(DELTA) * mech / (RHO * depth)
+    predicted = predicted_deceleration(mech, depth)
     decel = -np.diff(u) / np.diff(t)
     mean_prediction = 0.5 * (predicted[1:] + predicted[:-1])
     window = moving[1:] & moving[:-1]
