@@ -185,4 +185,86 @@ BINGHAM_BIVISCOUS = Model(
     description="bi-viscous Herschel-Bulkley, mu_max below yield (Eq. 12)",
 )
 
-MODELS: dict[str, Model] = {m.name: m for m in (HERSCHEL_BULKLEY_EXP, BINGHAM_BIVISCOUS, NEWTONIAN)}
+# ---------------------------------------------------------------- mu(I) (Jop, Forterre & Pouliquen 2006)
+#
+# The local rheology of dense granular flows: ||tau|| = mu(I) p with
+#     mu(I) = mu_s + (mu_2 - mu_s) / (I0 / I + 1),   I = gamma_dot d / sqrt(p / rho_s),
+# (Jop, Forterre & Pouliquen 2006, Nature 441:727, Eqs. 1-2), written as an effective viscosity
+# mu_eff = mu(I) p / gamma_dot in the same gamma_dot = 2||E|| convention and fed with the same
+# smoothed pressure p_mech (Eq. 16) as the Herschel-Bulkley laws. Parameters (defaults below):
+# mu_s = tan(phi) with phi from the scene (Table 1: 0.35 rad); mu_2 = tan(32.76 deg) = 0.643 and
+# I0 = 0.279 are Jop et al.'s values for 0.5 mm glass beads (their Methods, from Pouliquen's
+# incline flow rule, GDR MiDi 2004); d = 2 mm is the grain diameter of Table 1; rho_s = 2500 kg/m^3
+# is the solid density of glass (Table 1's 950 kg/m^3 is the continuum's bulk density).
+# Regularisation: mu(I) p / gamma_dot diverges as gamma_dot -> 0 (the material below
+# mu_s p is rigid); it is capped at mu_max, so below gamma_dot = mu_s p / mu_max the material is a
+# Newtonian fluid of viscosity mu_max (the bi-viscous form, Eq. 12's idea applied to mu(I)).
+
+
+@njit(inline="always", cache=True)
+def friction_coefficient(inertial_number, mu_s, mu_2, i0):
+    """mu(I) = mu_s + (mu_2 - mu_s) / (I0 / I + 1), dimensionless; I >= 0 (mu(0) = mu_s)."""
+    if inertial_number <= 0.0:
+        return mu_s
+    return mu_s + (mu_2 - mu_s) / (i0 / inertial_number + 1.0)
+
+
+@njit(parallel=True, cache=True)
+def _mu_of_i(strain_rate, mech_pressure, mu_s, mu_2, i0, diameter, solid_density, cap, out):
+    """mu_eff = min(mu(I) p / gamma_dot, mu_max), gamma_dot = 2||E||, I = gamma_dot d / sqrt(p/rho_s).
+    p = 0 gives mu_eff = 0 (no confinement, no friction); gamma_dot = 0 with p > 0 gives mu_max."""
+    for i in prange(out.shape[0]):
+        rate = 2.0 * strain_rate[i]
+        p = mech_pressure[i]
+        if p <= 0.0:
+            out[i] = 0.0
+        elif rate <= 0.0:
+            out[i] = cap
+        else:
+            inertial = rate * diameter / math.sqrt(p / solid_density)
+            out[i] = min(friction_coefficient(inertial, mu_s, mu_2, i0) * p / rate, cap)
+
+
+def _bind_mu_of_i(p: Mapping[str, Any]) -> ViscosityFunction:
+    args = (math.tan(float(p["friction_angle"])), math.tan(float(p["friction_angle_2"])), float(p["i0"]),
+            float(p["grain_diameter"]), float(p["solid_density"]), float(p["mu_max"]))
+
+    def viscosity(strain_rate, mech_pressure, out):
+        _mu_of_i(strain_rate, mech_pressure, *args, out)
+
+    return viscosity
+
+
+def _check_mu_of_i(p: Mapping[str, Any]) -> None:
+    if p["friction_angle_2"] <= p["friction_angle"]:
+        from .errors import SceneError
+        raise SceneError(f"material.friction_angle_2 = {p['friction_angle_2']:g} rad must exceed "
+                         f"material.friction_angle = {p['friction_angle']:g} rad (mu_2 > mu_s)")
+
+
+MU_OF_I = Model(
+    name="mu_i",
+    schema={
+        "friction_angle": Key("float", low=0.0, high=1.5, low_open=True, unit="rad",
+                              doc="static friction angle, mu_s = tan(friction_angle)"),
+        "friction_angle_2": Key("float", default=math.radians(32.76), low=0.0, high=1.5, low_open=True, unit="rad",
+                                doc="limiting friction angle, mu_2 = tan(friction_angle_2) (Jop et al. 2006, "
+                                    "glass beads: 32.76 deg)"),
+        "i0": Key("float", default=0.279, low=0.0, low_open=True, high=10.0,
+                  doc="inertial number scale I0 (Jop et al. 2006, glass beads: 0.279)"),
+        "grain_diameter": Key("float", default=0.002, low=0.0, low_open=True, high=1.0, unit="m",
+                              doc="grain diameter d in I (Table 1: 2 mm)"),
+        "solid_density": Key("float", default=2500.0, low=0.0, low_open=True, high=1e5, unit="kg/m^3",
+                             doc="density of the grains' solid in I (glass: 2500 kg/m^3)"),
+        "mu_max": Key("float", low=0.0, low_open=True, high=1e12, unit="Pa s",
+                      doc="upper bound of the effective viscosity (the regularisation of the rigid branch)"),
+    },
+    bind=_bind_mu_of_i,
+    needs_strain_rate=True,
+    needs_mech_pressure=True,
+    check=_check_mu_of_i,
+    description="mu(I) rheology of dense granular flow (Jop, Forterre & Pouliquen 2006), capped at mu_max",
+)
+
+
+MODELS: dict[str, Model] = {m.name: m for m in (HERSCHEL_BULKLEY_EXP, BINGHAM_BIVISCOUS, MU_OF_I, NEWTONIAN)}
