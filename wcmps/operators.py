@@ -235,3 +235,49 @@ def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, beta_max,
                     fy -= pair * velocity[i, 1]
         out[i, 0] = scale * fx
         out[i, 1] = scale * fy
+
+
+@njit(parallel=True, cache=True)
+def deviatoric_magnitude(tensor, start, stop, magnitude):
+    """||E_dev|| = sqrt(E_dev:E_dev / 2) with E_dev = E - tr(E)/2 I (2-D), from tensor (N, 3)
+    (E_xx, E_yy, E_xy, 1/s) into magnitude (N,) (1/s).
+
+    Why: yield criteria and the Herschel-Bulkley law are statements about shear (von Mises /
+    Drucker-Prager use the second invariant of the *deviatoric* tensors). In an incompressible
+    flow tr(E) = 0 and Eq. 11 is that invariant; in weakly compressible MPS tr(E) = div u is the
+    artificial compressibility (acoustic noise, the slow compaction of a resting bed), and
+    counting it as shear raises gamma_dot, lowers mu = tau_y / gamma_dot and so lowers the shear
+    stress the material can hold below tau_y. Simple shear is unchanged.
+    """
+    for i in prange(start, stop):
+        half = 0.5 * (tensor[i, 0] - tensor[i, 1])
+        magnitude[i] = math.sqrt(half * half + tensor[i, 2] * tensor[i, 2])
+
+
+@njit(parallel=True, cache=True)
+def viscous_force_arithmetic(position, velocity, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re,
+                             n0, laplacian_lambda, dimension, start, stop, out):
+    """``viscous_force`` (Eqs. 17-18) with the arithmetic pair viscosity (mu_i + mu_j)/2 instead of the
+    harmonic one (numerics.pair_viscosity = "arithmetic"; why: ``viscous.pair_coefficients_arithmetic``).
+    Force per volume, N/m^3; out: (N, 2)."""
+    scale = 4.0 * dimension / (laplacian_lambda * n0)
+    for i in prange(start, stop):
+        mu_i = viscosity[i]
+        fx = 0.0
+        fy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            w = weight(math.sqrt(dx * dx + dy * dy), re)
+            if w > 0.0:
+                if is_fluid[j]:
+                    pair = 0.25 * (mu_i + viscosity[j]) * w
+                    fx += pair * (velocity[j, 0] - velocity[i, 0])
+                    fy += pair * (velocity[j, 1] - velocity[i, 1])
+                else:
+                    pair = 0.5 * mu_i * w * no_slip_factor(position, i, j, wall_frame, beta_max)
+                    fx -= pair * velocity[i, 0]
+                    fy -= pair * velocity[i, 1]
+        out[i, 0] = scale * fx
+        out[i, 1] = scale * fy

@@ -58,6 +58,9 @@ class Constants:
     max_steps: int
     no_slip_beta_max: float  # cap of the Morris no-slip factor; 1 = zero-velocity walls
     viscosity_cap: float  # the largest viscosity the rheology can give (Pa s): mu_max or mu
+    incremental_pressure: bool = False  # numerics.pressure_splitting = "incremental"
+    deviatoric_strain_rate: bool = False  # numerics.strain_rate_invariant = "deviatoric"
+    pair_viscosity: str = "harmonic"  # numerics.pair_viscosity
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -78,6 +81,9 @@ class Constants:
             implicit_max_iterations=num.implicit_max_iterations, max_steps=num.max_steps,
             no_slip_beta_max=NO_SLIP_BETA_MAX if num.wall_velocity == "mirrored" else 1.0,
             viscosity_cap=float(scene.material.parameters.get("mu_max", scene.material.parameters.get("viscosity", 0.0))),
+            incremental_pressure=num.pressure_splitting == "incremental",
+            deviatoric_strain_rate=num.strain_rate_invariant == "deviatoric",
+            pair_viscosity=num.pair_viscosity,
         )
 
     @property
@@ -233,6 +239,8 @@ def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, w
         tensor = np.empty((p.count, 3))
         operators.strain_rate(p.position, p.velocity, is_fluid, p.wall_frame, c.no_slip_beta_max,
                               nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, start, stop, tensor, p.strain_rate)
+        if c.deviatoric_strain_rate:
+            operators.deviatoric_magnitude(tensor, start, stop, p.strain_rate)
     mech = np.zeros(p.count)
     if c.needs_mech_pressure:
         operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, start, stop, mech)
@@ -268,14 +276,20 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
 
     force = np.zeros((p.count, 2))
     if not c.implicit_viscosity:
-        operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, c.no_slip_beta_max,
-                                nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,
-                                force)
-    if c.alpha < 1.0:
+        viscous_force = operators.viscous_force_arithmetic if c.pair_viscosity == "arithmetic" else operators.viscous_force
+        viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, c.no_slip_beta_max,
+                      nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop, force)
+    old_gradient = None
+    if c.alpha < 1.0 or c.incremental_pressure:
         grad = np.zeros((p.count, 2))
         operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
                                     DIMENSION, start, stop, grad)
-        force[start:] -= (1.0 - c.alpha) * grad[start:]
+        # Incremental splitting: the viscous solve must see the forces that hold the material
+        # (gravity against grad p^n), not the bare gravity kick dt g, which a very viscous
+        # material would otherwise hand to the no-slip walls instead of to its pressure.
+        share = 1.0 if c.incremental_pressure else 1.0 - c.alpha
+        force[start:] -= share * grad[start:]
+        old_gradient = grad if c.incremental_pressure else None
     before = p.position[start:].copy()
     velocity = p.velocity[start:]
     velocity += dt * (np.asarray(c.gravity) + force[start:] / c.rho0)
@@ -289,7 +303,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
             guess[start:] += previous[start:]
         solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
                                            c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.viscous_scale, dt / c.rho0,
-                                           start, c.implicit_tolerance, c.implicit_max_iterations)
+                                           start, c.implicit_tolerance, c.implicit_max_iterations, c.pair_viscosity)
         state.viscous_change = solved - p.velocity
         velocity[:] = solved[start:]
         state.implicit_solves.add(iterations)
@@ -303,6 +317,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         grad = np.zeros((p.count, 2))
         operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
                                     DIMENSION, start, stop, grad)
+        if old_gradient is not None:
+            grad[start:] -= old_gradient[start:]  # the predictor carried grad p^n already
         correction = (-c.alpha * dt / c.rho0) * grad[start:]
         velocity += correction
         p.position[start:] += dt * correction

@@ -58,6 +58,42 @@ def pair_coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offse
         diagonal[i] = total
 
 
+@njit(parallel=True, cache=True)
+def pair_coefficients_arithmetic(position, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, scale,
+                                 start, stop, coefficient, diagonal):
+    """As ``pair_coefficients`` with the arithmetic pair viscosity (mu_i + mu_j) / 2 in place of the
+    harmonic one of Eq. 18 (numerics.pair_viscosity = "arithmetic"): c_ij = scale (mu_i + mu_j)/4 W_ij,
+    the same for equal viscosities; boundary neighbours unchanged (mu_j = mu_i).
+
+    Why: the harmonic mean is the series average that keeps the stress continuous across a sharp
+    interface between two phases. Inside one granular phase, mu_i = tau_y / gamma_dot_i varies from
+    particle to particle by the noise of the strain-rate estimate, and the harmonic mean lets the
+    less viscous particle of every pair set the pair's stress: measured on a layer flowing at 8 deg,
+    the pairs transmitted 0.56 of mu_i gamma_dot_i (= tau_y), against 0.91 with each particle's own mu.
+    The arithmetic mean is the pair force of the mean of the two particles' stresses."""
+    for i in prange(start, stop):
+        mu_i = viscosity[i]
+        total = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            w = weight(math.sqrt(dx * dx + dy * dy), re)
+            c = 0.0
+            if w > 0.0:
+                if is_fluid[j]:
+                    c = scale * 0.25 * (mu_i + viscosity[j]) * w
+                else:
+                    c = scale * 0.5 * mu_i * w
+            if is_fluid[j]:
+                total += c
+                coefficient[k] = c
+            else:
+                total += c * no_slip_factor(position, i, j, wall_frame, beta_max) if c > 0.0 else 0.0
+                coefficient[k] = 0.0
+        diagonal[i] = total
+
+
 @njit(cache=True)
 def _count_nonzero(coefficient, offsets, start, stop, counts):
     for i in range(start, stop):
@@ -206,17 +242,19 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
 
 def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, beta_max: float,
           offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
-          max_iterations: int) -> tuple[np.ndarray, int]:
+          max_iterations: int, pair_viscosity: str = "harmonic") -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by Jacobi-preconditioned CG.
 
     rhs, guess: (N, 2); factor = dt / rho0 (m^3 s / kg). Converged when the residual's norm is
     below ``tolerance`` times the right-hand side's (per component). Returns (u, iterations).
     Raises SimulationError if it does not converge within ``max_iterations``.
+    pair_viscosity: "harmonic" (Eq. 18) or "arithmetic" (``pair_coefficients_arithmetic``).
     """
     n = rhs.shape[0]
     coefficient = np.zeros(neighbours.shape[0])
     diagonal = np.zeros(n)
-    pair_coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, scale, start, n,
+    coefficients = pair_coefficients_arithmetic if pair_viscosity == "arithmetic" else pair_coefficients
+    coefficients(position, viscosity, is_fluid, wall_frame, beta_max, offsets, neighbours, re, scale, start, n,
                       coefficient, diagonal)
     compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours, start)
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
