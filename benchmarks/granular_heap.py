@@ -22,6 +22,7 @@ def main() -> None:
     parser.add_argument("--box-width", type=float, default=0.4)
     parser.add_argument("--end-time", type=float, default=1.5)
     parser.add_argument("--re", type=float, default=None, help="re / l0 (default: the scene default)")
+    parser.add_argument("--prestressed", action="store_true", help="start with the hydrostatic pressure")
     parser.add_argument("--variant", action="append", default=[],
                         help='NAME=JSON with "material" and/or "numerics" overrides; default: the paper')
     args = parser.parse_args()
@@ -32,6 +33,7 @@ def main() -> None:
         if args.re is not None:
             numerics["re_over_l0"] = args.re
         result = heap(l0=args.l0, column_width=args.column_width, column_height=args.column_height,
+                      prestressed=args.prestressed,
                       box_width=args.box_width, end_time=args.end_time, material=overrides.get("material"),
                       numerics=numerics)
         result["variant"] = name

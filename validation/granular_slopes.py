@@ -103,10 +103,12 @@ def incline(theta_deg: float, l0: float = 0.003, depth: float = 0.03, length: fl
             "wall_seconds": time.perf_counter() - started, "steps": state.step}
 
 
-def surface_slope(position: np.ndarray, l0: float, low: float = 0.2, high: float = 0.8) -> dict:
+def surface_slope(position: np.ndarray, l0: float, low: float = 0.2, high: float = 0.8,
+                  window: tuple[float, float] | None = None) -> dict:
     """Free surface of a deposit: the highest particle in each column 2 l0 wide; the slope (deg)
     of a least-squares line through the surface points whose height lies between ``low`` and
-    ``high`` of the deposit's maximum height (away from the toe and the top)."""
+    ``high`` of the deposit's maximum height (away from the toe and the top), or, with
+    ``window`` = (x_low, x_high) in m, through those with x in that window instead."""
     x, y = position[:, 0], position[:, 1]
     width = 2 * l0
     columns = np.floor(x / width).astype(int)
@@ -121,19 +123,40 @@ def surface_slope(position: np.ndarray, l0: float, low: float = 0.2, high: float
     xs, ys = xs[order], ys[order]
     top = ys.max()
     keep = (ys > low * top) & (ys < high * top)
+    if window is not None:
+        keep = (xs >= window[0]) & (xs <= window[1])
     slope, intercept = np.polyfit(xs[keep], ys[keep], 1)
     return {"slope_deg": float(math.degrees(math.atan(-slope))), "points": int(keep.sum()),
             "surface": [(float(a), float(b)) for a, b in zip(xs, ys)]}
 
 
+def _prestress(particles, scene, height: float) -> None:
+    """Move the fluid particles down so that the local compression n/n0 = (1 + 7 p / (rho0 c0^2))^(1/7)
+    of the Tait equation holds for p = rho0 g (H - y): y -> integral_0^y n0/n dy'."""
+    c0 = scene.numerics.sound_speed
+    g = math.hypot(*scene.numerics.gravity)
+    f = particles.first_fluid
+    y = particles.position[f:, 1].copy()
+    grid = np.linspace(0.0, height, 2001)
+    ratio = (1.0 + 7.0 * g * (height - grid) / (c0 * c0)) ** (-1.0 / 7.0)  # n0 / n
+    mapped = np.concatenate([[0.0], np.cumsum(0.5 * (ratio[1:] + ratio[:-1]) * np.diff(grid))])
+    particles.position[f:, 1] = np.interp(y, grid, mapped)
+
+
 def heap(l0: float = 0.003, column_width: float = 0.05, column_height: float = 0.1, box_width: float = 0.3,
          end_time: float = 1.5, material: dict | None = None, numerics: dict | None = None,
-         sample: float = 0.1) -> dict:
-    """Release a column against the left wall on a floor; fit the deposit's free-surface slope."""
+         sample: float = 0.1, prestressed: bool = False) -> dict:
+    """Release a column against the left wall on a floor; fit the deposit's free-surface slope.
+
+    prestressed: compress the column's lattice vertically so that, by the Tait equation (Eq. 9),
+    it starts with the hydrostatic pressure rho0 g (H - y) (hence with its yield stress) instead
+    of p = 0 everywhere, as if it had settled behind a gate removed at t = 0."""
     numerics = dict({"l0": l0, "end_time": end_time, "output_interval": end_time}, **(numerics or {}))
     scene = _scene(box_width, 1.5 * column_height, ["bottom", "left"],
                    [((0.0, column_width), (0.0, column_height))], material, numerics, "heap")
     particles, _ = geometry.build(scene)
+    if prestressed:
+        _prestress(particles, scene, column_height)
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
     history = []
@@ -187,8 +210,10 @@ def drained_heap(l0: float = 0.005, width: float = 0.15, fill: float = 0.075, or
     pos = pos[pos[:, 1] > 0.0]  # what is still in the silo
     folded = np.column_stack([width / 2 - np.abs(pos[:, 0] - width / 2), pos[:, 1]])  # distance from the wall
     fit = surface_slope(folded, l0)
-    return {"l0_m": l0, "re_over_l0": scene.numerics.re_over_l0, "slope_deg": fit["slope_deg"],
-            "fit_points": fit["points"], "remaining": int(pos.shape[0]), "initial": int(history[0][2]),
+    away = 2.0 * scene.numerics.re  # the operators see the wall, or the orifice edge, closer than re
+    window = surface_slope(folded, l0, window=(away, width / 2 - orifice / 2 - away))
+    return {"l0_m": l0, "re_over_l0": scene.numerics.re_over_l0, "slope_deg": window["slope_deg"],
+            "fit_points": window["points"], "slope_deg_height_band": fit["slope_deg"], "remaining": int(pos.shape[0]), "initial": int(history[0][2]),
             "height_at_wall_m": float(pos[folded[:, 0] < 2 * l0, 1].max()) if pos.size else 0.0,
             "history": history, "surface": fit["surface"], "wall_collisions": state.wall_collisions,
             "removed": state.removed_count, "wall_seconds": time.perf_counter() - started, "steps": state.step}

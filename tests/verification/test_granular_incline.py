@@ -77,3 +77,44 @@ def test_layer_flows_above_the_threshold():
     measured = run(theta)
     assert measured["at_0.2"] > 1.3 * measured["at_0.1"], measured
     assert measured["at_0.2"] > 5 * 2.0 * creep_speed(THETA_C - 1.0, DEPTH), measured
+
+
+# ---------------------------------------------------------------- mu(I)
+#
+# The same layer with rheology "mu_i" (Jop et al. 2006; mu_s = tan(phi), mu_max = 1e4 Pa s). For the
+# isotropic pressure of the infinite slope, ||tau|| / p = tan(theta) and the law has no steady flow
+# for tan(theta) < mu_s: theta_s = phi = 20.05 deg. Below it the regularisation (the cap) leaves a
+# Newtonian fluid of viscosity mu_max: tau(z) = rho g sin(theta) (H - z) gives the mean creep speed
+# rho g sin(theta) H^2 / (3 mu_max), 0.10 mm/s at 19.05 deg; "at rest" is at most twice that, the same
+# allowance as above. Above it the layer accelerates. Measured: 0.153 mm/s at 19.05 deg (steady
+# to 10 %), and 1.7 then 6.2 mm/s at 0.1 and 0.2 s at 21.05 deg.
+
+THETA_S = math.degrees(PHI)
+MU_I = {"rheology": "mu_i", "mu_max": 1e4}
+
+
+def run_mu_i(theta_deg: float) -> dict:
+    result = incline(theta_deg, l0=L0, depth=DEPTH, length=60 * L0, settle=0.2, tilted=0.2, material=MU_I,
+                     numerics=CONSISTENT, sample=0.1)
+    speeds = {round(t, 3): u for t, u, _ in result["history"]}
+    return {"at_0.1": speeds[0.1], "at_0.2": speeds[0.2], "collisions": result["wall_collisions"]}
+
+
+def cap_creep_speed(theta_deg: float, depth: float, mu_max: float = 1e4, rho: float = 950.0) -> float:
+    return rho * 9.81 * math.sin(math.radians(theta_deg)) * depth**2 / (3 * mu_max)
+
+
+@pytest.mark.slow
+def test_mu_i_layer_stands_below_mu_s():
+    theta = THETA_S - 1.0
+    measured = run_mu_i(theta)
+    assert measured["at_0.2"] < 2.0 * cap_creep_speed(theta, DEPTH), measured
+    assert measured["at_0.2"] < 1.2 * measured["at_0.1"], measured
+    assert measured["collisions"] == 0
+
+
+@pytest.mark.slow
+def test_mu_i_layer_flows_above_mu_s():
+    measured = run_mu_i(THETA_S + 1.0)
+    assert measured["at_0.2"] > 1.3 * measured["at_0.1"], measured
+    assert measured["at_0.2"] > 5 * 2.0 * cap_creep_speed(THETA_S - 1.0, DEPTH), measured
