@@ -6,9 +6,12 @@ out of them (METHOD.md section 6); ``cross_walls`` handles the particles that st
 a face within a step:
 
 * a particle that went deeper than an allowance behind a solid face (l0/2, the line of the wall
-  particles; closer to the face, the wall pressure pushes back on its own) is put back at that
-  depth and loses its velocity into the wall: a perfectly inelastic particle-wall collision, the wall
-  counterpart of the collision model of Koshizuka & Oka (1996). It catches isolated spray
+  particles; closer to the face, the wall pressure pushes back on its own) is put back onto the
+  face, l0/2 clear of the wall particles, and loses its velocity into the wall (put back at the
+  allowance itself it sat on the wall particles' line, was trapped there and was counted again
+  every step: 29,000 corrections in a 1.5 s column collapse, 53 with the face): a perfectly
+  inelastic particle-wall collision, the wall counterpart of the collision model of Koshizuka &
+  Oka (1996). It catches isolated spray
   particles: with no neighbours they have p = 0 (Eq. 19), so no pressure can stop them. Every
   correction is counted and reported (run.json ``wall_collisions``).
 * a particle that crossed the whole slab within one step moved several l0 in one step: the run
@@ -73,7 +76,7 @@ def cross_walls(before: np.ndarray, position: np.ndarray, velocity: np.ndarray,
         if hit.size == 0:
             continue
         k = AXIS[side]
-        position[hit, k] -= OUTWARD[side] * (depth[hit] - allowance)
+        position[hit, k] -= OUTWARD[side] * depth[hit]  # onto the face, l0/2 clear of the wall row
         into_wall = hit[velocity[hit, k] * OUTWARD[side] > 0]
         velocity[into_wall, k] = 0.0
         corrections += int(hit.size)

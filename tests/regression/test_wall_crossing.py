@@ -1,0 +1,56 @@
+"""A grain that crosses a wall is put back onto the face, never onto the line of the wall particles
+(issue 9: grains put back at depth l0/2, where the wall particles sit, were trapped there, one of
+them at 1.3 n0 next to a ghost, and wall_collisions counted the same few grains every step)."""
+
+import numpy as np
+
+from wcmps import boundaries, geometry, scene as scene_module
+from wcmps.particles import FLUID
+
+L0 = 0.004
+
+
+def box():
+    return scene_module.loads(f"""
+[scene]
+name = "crossing"
+[geometry]
+width = 0.08
+height = 0.08
+walls = ["left", "right", "bottom"]
+[[block]]
+x = [0.0, 0.08]
+y = [0.0, 0.02]
+[material]
+density = 950.0
+rheology = "newtonian"
+viscosity = 1.0
+[numerics]
+l0 = {L0}
+end_time = 0.1
+output_interval = 0.1
+""")
+
+
+def test_crossing_grains_land_on_the_face_clear_of_wall_particles():
+    scene = box()
+    particles, info = geometry.build(scene)
+    boundary = particles.position[particles.kind != FLUID]
+    thickness = info.boundary_rows * L0
+    rng = np.random.default_rng(4)
+    # grains just in front of the bed and of the left wall that move 0.75-0.95 l0 toward it, ending more than l0/2 behind its face in one step
+    count = 50
+    before = np.column_stack([rng.uniform(0.01, 0.07, count), rng.uniform(0.0, 0.2 * L0, count)])
+    after = before - np.column_stack([np.zeros(count), rng.uniform(0.75, 0.95, count) * L0])
+    side_before = np.column_stack([rng.uniform(0.0, 0.2 * L0, count), rng.uniform(0.01, 0.07, count)])
+    side_after = side_before - np.column_stack([rng.uniform(0.75, 0.95, count) * L0, np.zeros(count)])
+    before = np.vstack([before, side_before])
+    position = np.vstack([after, side_after])
+    velocity = (position - before) / 1e-4
+    corrections, through = boundaries.cross_walls(before, position, velocity, (0.08, 0.08),
+                                                  ("left", "right", "bottom"), thickness, None, False, 0.5 * L0)
+    assert corrections == 2 * count and not through.any()
+    assert np.allclose(position[:count, 1], 0.0) and np.allclose(position[count:, 0], 0.0)
+    nearest = np.min(np.hypot(*(position[:, None, :] - boundary[None, :, :]).transpose(2, 0, 1)), axis=1)
+    assert nearest.min() >= 0.5 * L0 * (1 - 1e-9), nearest.min()  # the lattice gives l0/2 exactly
+    assert np.all(velocity[:count, 1] == 0.0) and np.all(velocity[count:, 0] == 0.0)  # inelastic
