@@ -108,14 +108,14 @@ NUMERICS_SCHEMA = {
                               doc="relative residual at which the implicit viscous solve stops"),
     "implicit_max_iterations": Key("int", default=500, low=1, high=100000,
                                    doc="the implicit solve fails (run stops) after this many iterations"),
-    "pressure_splitting": Key("str", default="paper", choices=("paper", "incremental"),
+    "pressure_splitting": Key("str", default="incremental", choices=("paper", "incremental"),
                               doc="paper: the predictor carries (1 - alpha) grad p^n, the corrector alpha grad "
                                   "p^{n+1} (Eq. 20); incremental: the predictor (and the implicit viscous solve) "
                                   "carries all of grad p^n, the corrector alpha grad (p^{n+1} - p^n); same total"),
-    "strain_rate_invariant": Key("str", default="full", choices=("full", "deviatoric"),
+    "strain_rate_invariant": Key("str", default="deviatoric", choices=("full", "deviatoric"),
                                  doc="||E|| the rheology sees: full = sqrt(E:E/2) (Eq. 11, the paper); deviatoric = "
                                      "the same of E - tr(E)/2 I, leaving out the artificial compressibility div u"),
-    "pair_viscosity": Key("str", default="harmonic", choices=("harmonic", "arithmetic"),
+    "pair_viscosity": Key("str", default="arithmetic", choices=("harmonic", "arithmetic"),
                           doc="viscosity of a particle pair in Eq. 18: harmonic = 2 mu_i mu_j/(mu_i + mu_j) (the paper); "
                               "arithmetic = (mu_i + mu_j)/2, the pair force of the mean of the two stresses"),
 }
@@ -172,9 +172,9 @@ class Numerics:
     viscosity_treatment: str
     implicit_tolerance: float
     implicit_max_iterations: int
-    pressure_splitting: str = "paper"
-    strain_rate_invariant: str = "full"
-    pair_viscosity: str = "harmonic"
+    pressure_splitting: str = "incremental"
+    strain_rate_invariant: str = "deviatoric"
+    pair_viscosity: str = "arithmetic"
 
     @property
     def re(self) -> float:
