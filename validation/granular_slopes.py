@@ -197,11 +197,25 @@ def drained_heap(l0: float = 0.005, width: float = 0.15, fill: float = 0.075, or
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
     history = []
+    away = 2.0 * scene.numerics.re  # the operators see the wall, or the orifice edge, closer than re
 
     def record(s, _):
+        # largest speed in the part of the heaps whose surface is fitted (above the bed, farther
+        # than 2 re from the gap: grains at the toe may still dribble in), and the grains left
         p = s.particles
-        speed = np.sqrt((p.velocity[p.first_fluid:] ** 2).sum(axis=1))
-        history.append((round(s.time, 6), float(speed.max()) if speed.size else 0.0, p.fluid_count))
+        x, y = p.position[p.first_fluid:, 0], p.position[p.first_fluid:, 1]
+        inside = y > 0.0
+        heaps = inside & (np.abs(x - width / 2) > orifice / 2 + 2.0 * scene.numerics.re)
+        speed = np.sqrt((p.velocity[p.first_fluid:][heaps] ** 2).sum(axis=1))
+        slope = math.nan
+        if s.time > settle and inside.sum() > 10:
+            pos = p.position[p.first_fluid:][inside]
+            folded = np.column_stack([width / 2 - np.abs(pos[:, 0] - width / 2), pos[:, 1]])
+            try:
+                slope = surface_slope(folded, l0, window=(away, width / 2 - orifice / 2 - away))["slope_deg"]
+            except (TypeError, ValueError, np.linalg.LinAlgError):
+                pass  # too few surface points in the window yet
+        history.append((round(s.time, 6), float(speed.max()) if speed.size else 0.0, int(inside.sum()), slope))
 
     started = time.perf_counter()
     solver.run(state, c, end, [solver.Schedule(record, interval=sample)])
@@ -210,7 +224,6 @@ def drained_heap(l0: float = 0.005, width: float = 0.15, fill: float = 0.075, or
     pos = pos[pos[:, 1] > 0.0]  # what is still in the silo
     folded = np.column_stack([width / 2 - np.abs(pos[:, 0] - width / 2), pos[:, 1]])  # distance from the wall
     fit = surface_slope(folded, l0)
-    away = 2.0 * scene.numerics.re  # the operators see the wall, or the orifice edge, closer than re
     window = surface_slope(folded, l0, window=(away, width / 2 - orifice / 2 - away))
     return {"l0_m": l0, "re_over_l0": scene.numerics.re_over_l0, "slope_deg": window["slope_deg"],
             "fit_points": window["points"], "slope_deg_height_band": fit["slope_deg"], "remaining": int(pos.shape[0]), "initial": int(history[0][2]),
