@@ -20,6 +20,23 @@ from .boundaries import no_slip_factor, wall_factors  # noqa: F401  (no_slip_fac
 from .kernel import weight
 
 
+@njit(inline="always", cache=True)
+def pair_mean_viscosity(mu_i, mu_j, arithmetic):
+    """The viscosity of a pair of fluid particles (Pa s): Eq. 18's harmonic mean 2 mu_i mu_j /
+    (mu_i + mu_j), or the arithmetic (mu_i + mu_j) / 2 (numerics.pair_viscosity = "arithmetic").
+
+    Why the arithmetic one for grains: the harmonic mean is the series average that keeps the
+    stress continuous across a sharp interface between two phases. Inside one granular phase,
+    mu_i = tau_y / gamma_dot_i varies from particle to particle by the noise of the strain-rate
+    estimate, and the harmonic mean lets the less viscous particle of every pair set the pair's
+    stress: measured on a layer flowing at 8 deg, the pairs transmitted 0.56 of mu_i gamma_dot_i
+    (= tau_y), against 0.91 with each particle's own mu. The two agree for equal viscosities."""
+    if arithmetic:
+        return 0.5 * (mu_i + mu_j)
+    total = mu_i + mu_j
+    return 2.0 * mu_i * mu_j / total if total > 0.0 else 0.0
+
+
 @njit(parallel=True, cache=True)
 def number_density(position, kind, offsets, neighbours, re, start, stop, out):
     """Eq. 2: n_i = sum_{j != i} W(r_ij, re). out: (N,), filled for start <= i < stop except
@@ -185,7 +202,7 @@ def mech_pressure(position, pressure, offsets, neighbours, re, start, stop, out)
 
 @njit(parallel=True, cache=True)
 def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, n0,
-                  laplacian_lambda, dimension, start, stop, out):
+                  laplacian_lambda, dimension, start, stop, arithmetic, out):
     """Eqs. 17-18: <div tau>_i = 4d/(lambda n0) sum_j mu_i mu_j/(mu_i + mu_j) (u_j - u_i) W_ij.
 
     Force per volume, N/m^3; out: (N, 2). For a boundary neighbour j (no slip) the pair
@@ -193,6 +210,8 @@ def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, stick, be
     it, since it has no rheology of its own; and the velocity difference is
     -(f_x u_i,x, f_y u_i,y) under j's wall condition (``wcmps.boundaries.wall_factors``: Morris
     et al. 1997 extrapolation, tangential part by the condition; stick (N, 2) the Coulomb factors).
+    arithmetic: the pair viscosity is (mu_i + mu_j) / 2 instead of Eq. 18's harmonic
+    2 mu_i mu_j / (mu_i + mu_j) (numerics.pair_viscosity; why: ``pair_mean_viscosity``).
     """
     scale = 4.0 * dimension / (laplacian_lambda * n0)
     for i in prange(start, stop):
@@ -206,12 +225,9 @@ def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, stick, be
             w = weight(math.sqrt(dx * dx + dy * dy), re)
             if w > 0.0:
                 if is_fluid[j]:
-                    mu_j = viscosity[j]
-                    total = mu_i + mu_j
-                    if total > 0.0:
-                        pair = mu_i * mu_j / total * w
-                        fx += pair * (velocity[j, 0] - velocity[i, 0])
-                        fy += pair * (velocity[j, 1] - velocity[i, 1])
+                    pair = 0.5 * pair_mean_viscosity(mu_i, viscosity[j], arithmetic) * w
+                    fx += pair * (velocity[j, 0] - velocity[i, 0])
+                    fy += pair * (velocity[j, 1] - velocity[i, 1])
                 else:
                     factor_x, factor_y = wall_factors(position, i, j, wall_frame, stick, beta_max)
                     pair = 0.5 * mu_i * w
@@ -219,3 +235,20 @@ def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, stick, be
                     fy -= pair * factor_y * velocity[i, 1]
         out[i, 0] = scale * fx
         out[i, 1] = scale * fy
+
+
+@njit(parallel=True, cache=True)
+def deviatoric_magnitude(tensor, start, stop, magnitude):
+    """||E_dev|| = sqrt(E_dev:E_dev / 2) with E_dev = E - tr(E)/2 I (2-D), from tensor (N, 3)
+    (E_xx, E_yy, E_xy, 1/s) into magnitude (N,) (1/s).
+
+    Why: yield criteria and the Herschel-Bulkley law are statements about shear (von Mises /
+    Drucker-Prager use the second invariant of the *deviatoric* tensors). In an incompressible
+    flow tr(E) = 0 and Eq. 11 is that invariant; in weakly compressible MPS tr(E) = div u is the
+    artificial compressibility (acoustic noise, the slow compaction of a resting bed), and
+    counting it as shear raises gamma_dot, lowers mu = tau_y / gamma_dot and so lowers the shear
+    stress the material can hold below tau_y. Simple shear is unchanged.
+    """
+    for i in prange(start, stop):
+        half = 0.5 * (tensor[i, 0] - tensor[i, 1])
+        magnitude[i] = math.sqrt(half * half + tensor[i, 2] * tensor[i, 2])

@@ -62,6 +62,9 @@ class Constants:
     coulomb_walls: bool  # some solid wall has the coulomb condition (boundaries.coulomb_stick runs)
     wall_area_norm: float  # 1 / (l0 Z), 1/m: wall length per volume of a particle's boundary weights
     front_back_coefficient: float  # 2 tan(delta) / (rho0 T), m^2/kg; 0 = plain 2-D, no front/back friction
+    incremental_pressure: bool = False  # numerics.pressure_splitting = "incremental"
+    deviatoric_strain_rate: bool = False  # numerics.strain_rate_invariant = "deviatoric"
+    pair_viscosity: str = "harmonic"  # numerics.pair_viscosity
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -85,6 +88,9 @@ class Constants:
             coulomb_walls=_has_coulomb_walls(scene),
             wall_area_norm=1.0 / (num.l0 * boundaries.wall_coupling_sum(num.l0, num.re, boundary_rows(num.l0, num.re))),
             front_back_coefficient=_front_back_coefficient(scene),
+            incremental_pressure=num.pressure_splitting == "incremental",
+            deviatoric_strain_rate=num.strain_rate_invariant == "deviatoric",
+            pair_viscosity=num.pair_viscosity,
         )
 
     @property
@@ -269,6 +275,8 @@ def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, w
         operators.strain_rate(p.position, p.velocity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
                               nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, start, stop, p.strain_tensor,
                               p.strain_rate)
+        if c.deviatoric_strain_rate:
+            operators.deviatoric_magnitude(p.strain_tensor, start, stop, p.strain_rate)
     mech = np.zeros(p.count)
     if c.needs_mech_pressure or c.front_back_coefficient > 0:
         operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, start, stop, mech)
@@ -311,12 +319,18 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     if not c.implicit_viscosity:
         operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
                                 nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,
-                                force)
-    if c.alpha < 1.0:
+                                c.pair_viscosity == "arithmetic", force)
+    old_gradient = None
+    if c.alpha < 1.0 or c.incremental_pressure:
         grad = np.zeros((p.count, 2))
         operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
                                     DIMENSION, start, stop, grad)
-        force[start:] -= (1.0 - c.alpha) * grad[start:]
+        # Incremental splitting: the viscous solve must see the forces that hold the material
+        # (gravity against grad p^n), not the bare gravity kick dt g, which a very viscous
+        # material would otherwise hand to the no-slip walls instead of to its pressure.
+        share = 1.0 if c.incremental_pressure else 1.0 - c.alpha
+        force[start:] -= share * grad[start:]
+        old_gradient = grad if c.incremental_pressure else None
     before = p.position[start:].copy()
     velocity = p.velocity[start:]
     velocity += dt * (np.asarray(c.gravity) + force[start:] / c.rho0)
@@ -330,7 +344,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
             guess[start:] += previous[start:]
         solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame, stick,
                                            c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.viscous_scale, dt / c.rho0,
-                                           start, c.implicit_tolerance, c.implicit_max_iterations)
+                                           start, c.implicit_tolerance, c.implicit_max_iterations, c.pair_viscosity)
         state.viscous_change = solved - p.velocity
         velocity[:] = solved[start:]
         state.implicit_solves.add(iterations)
@@ -344,6 +358,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         grad = np.zeros((p.count, 2))
         operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
                                     DIMENSION, start, stop, grad)
+        if old_gradient is not None:
+            grad[start:] -= old_gradient[start:]  # the predictor carried grad p^n already
         correction = (-c.alpha * dt / c.rho0) * grad[start:]
         velocity += correction
         p.position[start:] += dt * correction

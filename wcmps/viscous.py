@@ -28,14 +28,16 @@ from numba import njit, prange
 from .errors import SimulationError
 from .kernel import weight
 from .boundaries import wall_factors
+from .operators import pair_mean_viscosity
 
 
 @njit(parallel=True, cache=True)
 def pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
-                      start, stop, coefficient, diagonal):
+                      start, stop, arithmetic, coefficient, diagonal):
     """c_ij along the list (coefficient, shape (offsets[-1],), 0 for boundary j and r >= re) and
     D_c,ii = sum_j c_ij f_c,ij over all j, boundary included with its wall factors f_c,ij
-    (``wcmps.boundaries.wall_factors``; 1 for fluid j) (diagonal, (N, 2)). scale = 4d/(lambda n0).
+    (``wcmps.boundaries.wall_factors``; 1 for fluid j) (diagonal, (N, 2)). scale = 4d/(lambda n0);
+    arithmetic: the pair viscosity (``wcmps.operators.pair_mean_viscosity``); a boundary j takes mu_j = mu_i.
     The extrapolated wall velocity depends on u_i alone, so it only adds to the diagonal and
     A stays symmetric positive definite."""
     for i in prange(start, stop):
@@ -50,8 +52,7 @@ def pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max
             c = 0.0
             if w > 0.0:
                 mu_j = viscosity[j] if is_fluid[j] else mu_i
-                if mu_i + mu_j > 0.0:
-                    c = scale * mu_i * mu_j / (mu_i + mu_j) * w
+                c = scale * 0.5 * pair_mean_viscosity(mu_i, mu_j, arithmetic) * w
             if is_fluid[j]:
                 total_x += c
                 total_y += c
@@ -216,19 +217,20 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
 
 def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, stick, beta_max: float,
           offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
-          max_iterations: int) -> tuple[np.ndarray, int]:
+          max_iterations: int, pair_viscosity: str = "harmonic") -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by Jacobi-preconditioned CG.
 
     rhs, guess: (N, 2); stick: (N, 2) Coulomb wall factors (``wcmps.boundaries.coulomb_stick``);
     factor = dt / rho0 (m^3 s / kg). Converged when the residual's norm is
     below ``tolerance`` times the right-hand side's (per component). Returns (u, iterations).
     Raises SimulationError if it does not converge within ``max_iterations``.
+    pair_viscosity: "harmonic" (Eq. 18) or "arithmetic" (``wcmps.operators.pair_mean_viscosity``).
     """
     n = rhs.shape[0]
     coefficient = np.zeros(neighbours.shape[0])
     diagonal = np.zeros((n, 2))
     pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
-                      start, n, coefficient, diagonal)
+                      start, n, pair_viscosity == "arithmetic", coefficient, diagonal)
     compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours, start)
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
     u[:start] = 0.0

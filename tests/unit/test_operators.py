@@ -150,7 +150,7 @@ def test_viscous_force_of_newtonian_fluid_is_mu_laplacian():
     lattice_c = lattice_constants(L0, RE)
     out = np.zeros((n, 2))
     operators.viscous_force(position, velocity, mu, np.ones(n, bool), np.zeros((n, 5)), np.ones((n, 2)), 1.0, nl.offsets, nl.neighbours, RE,
-                            lattice_c.n0, lattice_c.laplacian_lambda, 2, 0, n, out)
+                            lattice_c.n0, lattice_c.laplacian_lambda, 2, 0, n, False, out)
     assert np.allclose(out[interior], [0.7 * 4.0, 0.0], rtol=1e-9, atol=1e-9)
 
 

@@ -51,7 +51,7 @@ def dense_matrix(position, is_fluid, mu, nl, scale, frame, stick, factor, compon
     diagonal = np.zeros((n, 2))
     start = int((~is_fluid).sum())
     viscous.pair_coefficients(position, mu, is_fluid, frame, stick, BETA_MAX, nl.offsets, nl.neighbours, RE, scale,
-                              start, n, coefficient, diagonal)
+                              start, n, False, coefficient, diagonal)
     a = np.eye(n)
     for i in range(start, n):
         a[i, i] += factor * diagonal[i, component]
@@ -82,7 +82,7 @@ def test_wall_conditions_set_the_wall_part_of_each_diagonal():
         f, stick = with_condition(frame, is_fluid, name)
         diagonal = np.zeros((n, 2))
         viscous.pair_coefficients(position, mu, is_fluid, f, stick, BETA_MAX, nl.offsets, nl.neighbours, RE, scale,
-                                  start, n, np.zeros(nl.neighbours.size), diagonal)
+                                  start, n, False, np.zeros(nl.neighbours.size), diagonal)
         diagonals[name] = diagonal[start:]
     no_slip, free_slip, coulomb = diagonals["no_slip"], diagonals["free_slip"], diagonals["coulomb"]
     assert np.array_equal(no_slip[:, 0], no_slip[:, 1])
