@@ -12,7 +12,7 @@ Expected (rigid block, friction coefficient tan(delta)):
     free_slip  a = g sin(theta)
     coulomb    a = g (sin(theta) - tan(delta) cos(theta)) for theta > delta; at rest for theta < delta
     no_slip    it creeps only by shear
-    front/back walls T apart, level free-slip bed, set sliding at v0: decelerates at
+    front/back walls T apart, level free-slip bed, set sliding at v0 = 0.2 m/s: decelerates at
                2 tan(delta) <p_mech> / (rho T) (tan(delta) g H / T for a hydrostatic block), stops
                at v0^2 / (2 a), never moves backwards.
 
@@ -97,7 +97,7 @@ def acceleration(t: np.ndarray, u: np.ndarray) -> float:
     return float(np.polyfit(t[late], u[late], 1)[0])
 
 
-def decelerate(depth: float = 0.04, v0: float = 0.3, end: float = 0.5):
+def decelerate(depth: float = 0.04, v0: float = 0.2, end: float = 0.6):
     """The settled block set sliding at v0 on a level free-slip bed between front and back walls
     ``depth`` apart. Returns (times, mean velocity, mean p_mech of the block (Pa)), each (K,)."""
     front_back = f"[geometry.front_back_walls]\ndepth = {depth}\nfriction_angle = {DELTA}"
@@ -129,7 +129,7 @@ def measure() -> dict:
     result = {"block_m": [LENGTH, HEIGHT], "l0_m": L0, "viscosity_Pa_s": 1e3, "friction_angle_rad": DELTA,
               "slides": []}
     for theta, bed in ((30.0, '"free_slip"'), (30.0, COULOMB_BED), (20.0, COULOMB_BED), (12.0, COULOMB_BED),
-                       (8.0, COULOMB_BED), (30.0, '"no_slip"')):
+                       (8.0, COULOMB_BED), (5.0, COULOMB_BED), (30.0, '"no_slip"')):
         t, u, _ = slide(theta, bed)
         th = math.radians(theta)
         expected = {"free_slip": G * math.sin(th), "no_slip": 0.0}.get(
@@ -142,7 +142,7 @@ def measure() -> dict:
     moving = u > 0.02
     predicted = predicted_deceleration(mech, depth)
     result["front_back"] = {
-        "depth_m": depth, "v0_m_s": 0.3,
+        "depth_m": depth, "v0_m_s": 0.2,
         "measured_deceleration_m_s2": float(-np.polyfit(t[moving], u[moving], 1)[0]),
         "predicted_from_p_mech_m_s2": float(predicted[moving].mean()),
         "hydrostatic_m_s2": math.tan(DELTA) * G * HEIGHT / depth,
