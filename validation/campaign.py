@@ -50,6 +50,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from wcmps.simulate import json_safe
+
 from . import ValidationError
 from . import metrics
 from . import observables as obs
@@ -771,20 +773,9 @@ def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list
     reference_rate = obs.read_steady(reference_folder)[0].rate
     context = {**context, "reference_steady_rate_kg_per_s_per_m": reference_rate,
                "summary_columns": summary_columns}
-    (folder / "campaign.json").write_text(json.dumps(_finite(context), indent=2) + "\n")
+    (folder / "campaign.json").write_text(json.dumps(json_safe(context), indent=2) + "\n")
     report.render(folder)
     return metric_rows
-
-
-def _finite(value):
-    """JSON-safe: NaN and infinities as null."""
-    if isinstance(value, dict):
-        return {key: _finite(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(item) for item in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 # ------------------------------------------------------------------ command line

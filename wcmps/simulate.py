@@ -349,15 +349,17 @@ def fill_error(scene: Scene, info: geometry.GeometryInfo) -> dict:
 def write_json(path: Path, data: dict) -> None:
     """Strict JSON (NaN and infinities as null), written atomically."""
     temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(_finite(data), indent=2, allow_nan=False))
+    temporary.write_text(json.dumps(json_safe(data), indent=2, allow_nan=False))
     os.replace(temporary, path)
 
 
-def _finite(value):
+def json_safe(value):
+    """``value`` with NaN and infinities replaced by None (null), through dicts, lists and tuples:
+    strict JSON for run.json and the campaign's campaign.json."""
     if isinstance(value, dict):
-        return {key: _finite(item) for key, item in value.items()}
+        return {key: json_safe(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_finite(item) for item in value]
+        return [json_safe(item) for item in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
