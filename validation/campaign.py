@@ -29,6 +29,11 @@ an interrupted one is resumed from its checkpoint; ``rerun`` runs them again. SI
 stop a campaign promptly: queued cases are cancelled and running ones are interrupted (they
 write a checkpoint), and no report is written (CampaignInterrupted).
 
+The depth study (``run_depth_study``) is a campaign per stored DEM reference (``reference*``
+beside the scene: the 40 mm cell, and others of another depth), each with one case, the scene
+with its front and back walls at that reference's depth, in ``OUT/<reference>/``; and
+``OUT/depth_summary.csv`` / ``.md`` with the change of rate with depth in each code.
+
 Bad input (a missing reference, a series without the needed fields, times outside the run, an
 address that is no scheduler) is refused with a ValidationError, one line, before any case runs.
 """
@@ -101,6 +106,9 @@ STUDIES = {
     "viscosity": Study("viscosity_treatment", ("explicit", "implicit"), "viscous term"),
     "cfl": Study("cfl", (0.2, 0.5, 1.0), "Courant number C (Eq. 21)"),
     "walls": Study("walls", tuple(WALL_VARIANTS), "wall model", WALL_VARIANTS),
+    # one case per stored DEM reference (``stored_references``), each at its reference's depth:
+    # its values are found at run time, so ``run_depth_study`` builds the cases, not study_cases
+    "depth": Study("depth", (), "front/back wall distance T (m), one case per stored DEM reference"),
 }
 
 # the observables scored, in report order: name -> human label
@@ -646,6 +654,87 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
     return CampaignResult(report_dir=final, outcomes=outcomes, scores=scores)
 
 
+# ------------------------------------------------------------------ the depth study
+
+def stored_references(case_dir: Path = CASE_DIR) -> list[Path]:
+    """Every DEM reference stored beside the silo scene: the folders ``reference*`` of
+    ``case_dir`` that hold a dem_setup.json, by name (``reference`` is the 40 mm cell)."""
+    return sorted(path for path in case_dir.glob("reference*") if (path / "dem_setup.json").is_file())
+
+
+def depth_case(scene_path: str | Path, reference: obs.Reference, end_time: float | None = None,
+               l0: float | None = None) -> Case:
+    """The scene with its front and back walls moved to the reference's depth (its
+    dem_setup.json), their friction angle and everything else unchanged; the end time is cut to
+    the reference's last field time when the DEM ran shorter. The depth term must predict the
+    change between references without retuning, so nothing else may differ between the cases."""
+    from wcmps import scene as scene_module
+
+    scene = scene_module.load(scene_path)
+    walls = scene.geometry.front_back
+    if walls is None:
+        raise ValidationError(f"--study depth needs front and back walls: {scene_path} has no "
+                              "[geometry.front_back_walls] table")
+    last_field = max(reference.times)
+    end = min(end_time or scene.numerics.end_time, last_field)
+    name = f"depth_{reference.depth * 1000:g}mm"
+    return Case(name, str(scene_path), (("l0", l0),) if l0 else (), end,
+                f"depth = {reference.depth:g} m (reference {reference.folder.name})",
+                (("geometry.front_back_walls", {"depth": reference.depth, "friction_angle": walls.friction_angle}),))
+
+
+DEPTH_SUMMARY_COLUMNS = ("reference", "depth_m", "end_time_s", "status", "dem_rate_kg_per_s_per_m",
+                         "wcmps_rate_kg_per_s_per_m", "rate_error", "nrmse_surface_mean")
+
+
+def run_depth_study(references: Sequence[Path], scene: str | Path = DEFAULT_SCENE, out: str | Path = DEFAULT_OUT,
+                    end_time: float | None = None, l0: float | None = None, **campaign_options) -> "DepthStudy":
+    """``wcmps campaign --study depth``: for every reference, a campaign of one case (the scene
+    at that reference's depth) in OUT/<reference folder name>/, with its own report; then
+    OUT/depth_summary.csv and .md: the DEM's and WC-MPS's steady rates per depth, the error and
+    the surface NRMSE, and, per reference against the first (deepest-named ``reference``), the
+    ratio of the rates in each code: the depth term's prediction beside the DEM's answer.
+    Every reference is read and every case built before any runs (bad input writes nothing)."""
+    import pandas as pd
+
+    if not references:
+        raise ValidationError(f"no stored DEM reference in {CASE_DIR} (folders reference*/ with a dem_setup.json)")
+    loaded = [obs.load_reference(folder) for folder in references]
+    cases = [depth_case(scene, reference, end_time, l0) for reference in loaded]
+    out = Path(out)
+    results = [run_campaign([case], reference.folder, out / reference.folder.name, study="depth", **campaign_options)
+               for case, reference in zip(cases, loaded)]
+    rows = []
+    for reference, case, result in zip(loaded, cases, results):
+        cases_table = pd.read_csv(result.report_dir / "cases.csv")
+        context = json.loads((result.report_dir / "campaign.json").read_text())
+        row = cases_table.iloc[0]
+        rows.append({"reference": reference.folder.name, "depth_m": reference.depth, "end_time_s": case.end_time,
+                     "status": row["status"],
+                     "dem_rate_kg_per_s_per_m": context["reference_steady_rate_kg_per_s_per_m"],
+                     "wcmps_rate_kg_per_s_per_m": row.get("steady_rate_kg_per_s_per_m", math.nan),
+                     "nrmse_surface_mean": row.get("nrmse_surface_mean", math.nan)})
+    table = pd.DataFrame(rows, columns=[c for c in DEPTH_SUMMARY_COLUMNS if c != "rate_error"])
+    table.insert(6, "rate_error", table["wcmps_rate_kg_per_s_per_m"] / table["dem_rate_kg_per_s_per_m"] - 1.0)
+    first = table.iloc[0]
+    table["dem_rate_ratio_to_first"] = table["dem_rate_kg_per_s_per_m"] / first["dem_rate_kg_per_s_per_m"]
+    table["wcmps_rate_ratio_to_first"] = table["wcmps_rate_kg_per_s_per_m"] / first["wcmps_rate_kg_per_s_per_m"]
+    table.to_csv(out / "depth_summary.csv", index=False)
+    (out / "depth_summary.md").write_text(
+        "# Depth study: one WC-MPS case per stored DEM reference, the scene at the reference's depth\n\n"
+        "Rates in kg/s per m of depth over each run's steady window; ratios against the first row "
+        f"({first['reference']}): the DEM's change of rate with depth beside the model's.\n\n"
+        + table.to_markdown(index=False, floatfmt=".4g") + "\n")
+    return DepthStudy(summary=table, results=results, summary_path=out / "depth_summary.md")
+
+
+@dataclass
+class DepthStudy:
+    summary: Any  # pandas.DataFrame, one row per reference (DEPTH_SUMMARY_COLUMNS and the ratios)
+    results: list[CampaignResult]
+    summary_path: Path
+
+
 # ------------------------------------------------------------------ scoring (from the CSVs)
 
 
@@ -781,6 +870,24 @@ def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list
 # ------------------------------------------------------------------ command line
 
 
+def _depth_cli(args) -> int:
+    """``wcmps campaign --study depth``: every stored reference (or the --reference given)."""
+    if args.l0 and len(args.l0) > 1:
+        raise ValidationError("--l0 takes one spacing with --study depth")
+    references = [Path(args.reference)] if args.reference else stored_references()
+    try:
+        study = run_depth_study(references, args.scene, args.out, args.end_time, args.l0[0] if args.l0 else None,
+                                workers=args.workers, threads=args.threads, scheduler=args.scheduler,
+                                band=args.band or obs.DEFAULT_BAND, progress=not args.quiet,
+                                rerun=getattr(args, "rerun", False))
+    except CampaignInterrupted as stop:
+        print(f"campaign {stop}: run the same command again to continue", file=sys.stderr)
+        return 130
+    print(study.summary.to_string(index=False))
+    print(f"summary: {study.summary_path}")
+    return 0 if (study.summary["status"] == "complete").any() else 3
+
+
 def campaign_cli(args) -> int:
     """``wcmps campaign`` / ``wcmps validate silo``: 0 when a report was written with at least
     one complete case, 3 when no case completed (the report then says why)."""
@@ -802,6 +909,8 @@ def campaign_cli(args) -> int:
     values = getattr(args, "values", None)
     if values and not args.study:
         raise ValidationError("--values needs --study")
+    if args.study == "depth":
+        return _depth_cli(args)
     cases = study_cases(args.study, args.scene, args.end_time, args.l0, values)
     try:
         result = run_campaign(cases, args.reference or DEFAULT_REFERENCE, args.out, study=args.study,

@@ -217,9 +217,13 @@ def build_parser() -> argparse.ArgumentParser:
                "  walls          no_slip (the paper's walls, 2-D slice), coulomb (Coulomb side walls and bed,\n"
                "                 0.17 rad), coulomb_depth (and front/back walls 40 mm apart: the scene's\n"
                "                 default), free_slip (the frictionless extreme)\n"
+               "  depth          one case per stored DEM reference (validation/cases/silo/reference*), the\n"
+               "                 scene's front/back walls at that reference's depth; OUT/<reference>/ each,\n"
+               "                 and OUT/depth_summary.md: the DEM's and the model's change of rate with depth\n"
                "output: OUT/cases/<case>/ (run + observables/), OUT/report/ (report.md, report.html, PNG,\n"
                "metrics.csv, cases.csv, data/); the report folder exists only when complete.")
-    campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "walls"], default=None,
+    campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "walls", "depth"],
+                          default=None,
                           help="speed-accuracy study (default: the single default case)")
     campaign.add_argument("--values", nargs="+", default=None, metavar="V",
                           help="the settings of --study instead of its own, e.g. --study kernel_radius "

@@ -72,9 +72,9 @@ def tiny_scene(tmp_path_factory) -> Path:
     return path
 
 
-def reference_from_run(run_dir: Path, out: Path, drop_field: str | None = None) -> Path:
+def reference_from_run(run_dir: Path, out: Path, drop_field: str | None = None, depth: float = DEPTH) -> Path:
     """A DEM-format reference folder from a ``wcmps run`` folder (optionally without one
-    point field in its .vti files, for the bad-input tests)."""
+    point field in its .vti files, for the bad-input tests) for a DEM cell ``depth`` m deep."""
     import meshio
     from wcmps.vtk_io import read_pvd
 
@@ -86,17 +86,17 @@ def reference_from_run(run_dir: Path, out: Path, drop_field: str | None = None) 
         mesh = meshio.read(path)
         granular = mesh.point_data["kind"] == 0
         count = int(granular.sum())
-        mass = np.full(count, rho0 * l0 ** 2 * DEPTH)      # a column of the DEM's depth, kg
+        mass = np.full(count, rho0 * l0 ** 2 * depth)      # a column of the DEM's depth, kg
         series.append(coarse_grain(mesh.points[granular, :2], mesh.point_data["velocity"][granular], mass,
-                                   mass / GRAIN_DENSITY, grid, KERNEL_WIDTH, DEPTH, time=time, fold_x=True))
+                                   mass / GRAIN_DENSITY, grid, KERNEL_WIDTH, depth, time=time, fold_x=True))
     pvd = write_field_series(series, out / "fields")
     if drop_field:
         _drop_point_field(pvd.parent, drop_field)
     log = np.genfromtxt(run_dir / "discharge.csv", delimiter=",", names=True)
     write_discharge_csv(out / "discharge.csv", DischargeRecord(
-        time=log["time_s"], discharged_mass=log["discharged_mass_kg_per_m"] * DEPTH,
-        mass_in_silo=log["mass_inside_kg_per_m"] * DEPTH))
-    (out / "dem_setup.json").write_text(json.dumps({"depth": DEPTH, "coarse_grain_width": KERNEL_WIDTH,
+        time=log["time_s"], discharged_mass=log["discharged_mass_kg_per_m"] * depth,
+        mass_in_silo=log["mass_inside_kg_per_m"] * depth))
+    (out / "dem_setup.json").write_text(json.dumps({"depth": depth, "coarse_grain_width": KERNEL_WIDTH,
                                                     "coarse_grain_spacing": GRID_SPACING, "width": 0.15}))
     (out / "run_metadata.json").write_text(json.dumps({"wall_time_s": 1234.5, "ranks": [2]}))
     return out
