@@ -5,7 +5,10 @@ Point data written for every particle (fluid, wall and ghost), SI units:
     velocity (3 components, z = 0, m/s), pressure (Pa), number_density (n_i, Eq. 2),
     viscosity (Pa s), strain_rate (||E||, 1/s), kind (0 fluid, 1 wall, 2 ghost), id.
 Coordinates are written as (x, y, 0). The DEM reference writes the same names, so the
-validation layer reads both series with one reader.
+validation layer reads both series with one reader. Each ``.vtu`` carries its own time as the
+field-data array ``TimeValue`` (ParaView shows it for a file opened alone) and is written by
+VTK's own XML writer (through pyvista), binary and zlib-compressed (the 12,511-particle silo's
+first snapshot: 0.13 MB, against 1.9 MB uncompressed; snapshots of the flow compress less).
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import meshio
 import numpy as np
 
 from .particles import Particles
@@ -23,14 +25,18 @@ from .particles import Particles
 FIELDS = ("velocity", "pressure", "number_density", "viscosity", "strain_rate", "kind", "id")
 
 
-def particles_to_mesh(particles: Particles) -> meshio.Mesh:
-    """A meshio point cloud of all particles with the fields above."""
+def particles_to_grid(particles: Particles, time: float):
+    """A pyvista UnstructuredGrid of all particles (one VTK_VERTEX cell each) with the fields
+    above as point data and ``TimeValue`` = [time] (s) as field data."""
+    import pyvista
+
     n = particles.count
     points = np.zeros((n, 3))
     points[:, :2] = particles.position
     velocity = np.zeros((n, 3))
     velocity[:, :2] = particles.velocity
-    cells = [("vertex", np.arange(n, dtype=np.int64).reshape(-1, 1))]
+    cells = np.column_stack([np.ones(n, dtype=np.int64), np.arange(n, dtype=np.int64)]).ravel()
+    grid = pyvista.UnstructuredGrid(cells, np.full(n, pyvista.CellType.VERTEX, dtype=np.uint8), points)
     point_data = {
         "velocity": velocity,
         "pressure": particles.pressure.copy(),
@@ -40,7 +46,23 @@ def particles_to_mesh(particles: Particles) -> meshio.Mesh:
         "kind": particles.kind.astype(np.int32),
         "id": particles.id.astype(np.int64),
     }
-    return meshio.Mesh(points, cells, point_data=point_data)
+    for name, values in point_data.items():
+        grid.point_data[name] = values
+    grid.field_data["TimeValue"] = np.array([time], dtype=np.float64)
+    return grid
+
+
+def write_vtu(path: str | Path, grid) -> None:
+    """VTK's XML writer, binary with zlib compression (what ParaView itself writes)."""
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
+
+    writer = vtkXMLUnstructuredGridWriter()
+    writer.SetFileName(str(path))
+    writer.SetInputData(grid)
+    writer.SetDataModeToBinary()
+    writer.SetCompressorTypeToZLib()
+    if writer.Write() != 1:
+        raise OSError(f"VTK could not write {path}")
 
 
 def write_pvd(path: str | Path, entries: list[tuple[float, str]]) -> None:
@@ -78,7 +100,7 @@ class SeriesWriter:
         file_name = f"{self.name}_{len(self.entries):05d}.vtu"
         target = self.directory / file_name
         temporary = self.directory / (file_name + ".tmp")
-        meshio.write(temporary, particles_to_mesh(particles), file_format="vtu", compression=None)
+        write_vtu(temporary, particles_to_grid(particles, t))
         os.replace(temporary, target)
         self.entries.append((t, file_name))
         write_pvd(self.directory / f"{self.name}.pvd", self.entries)

@@ -47,6 +47,26 @@ def test_vtk_series_reads_back_with_all_fields(draining_run):
     assert np.count_nonzero(last.point_data["kind"] == 0) < np.count_nonzero(first.point_data["kind"] == 0)
 
 
+def test_each_snapshot_is_compressed_vtk_with_its_own_time(draining_run):
+    """VTK's own reader opens every .vtu, finds the time of the .pvd entry in the file itself
+    (field data TimeValue, what ParaView shows for a file opened alone) and the same fluid
+    positions meshio reads; the files are zlib-compressed."""
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    _, out = draining_run
+    for t, path in read_pvd(out / "vtk" / "particles.pvd"):
+        assert 'compressor="vtkZLibDataCompressor"' in path.read_bytes()[:400].decode("latin-1")
+        reader = vtkXMLUnstructuredGridReader()
+        reader.SetFileName(str(path))
+        reader.Update()
+        grid = reader.GetOutput()
+        assert vtk_to_numpy(grid.GetFieldData().GetArray("TimeValue"))[0] == pytest.approx(t, abs=1e-12)
+        points = vtk_to_numpy(grid.GetPoints().GetData())
+        np.testing.assert_array_equal(points, meshio.read(path).points)
+        assert grid.GetNumberOfCells() == grid.GetNumberOfPoints()
+
+
 def test_discharge_log_conserves_mass(draining_run):
     result, out = draining_run
     data = np.genfromtxt(out / "discharge.csv", delimiter=",", names=True)
