@@ -96,9 +96,11 @@ def _validate(args: argparse.Namespace) -> int:
         args.study, args.out = None, args.out or Path("results/silo")
         args.scene = args.scene or _silo_scene()
         return campaign_cli(args)
-    silo_only = [f"--{name.replace('_', '-')}" for name in SILO_OPTIONS if getattr(args, name) not in (None, False)]
+    silo_only = [f"--{name.replace('_', '-')}" for name in SILO_OPTIONS
+                 if name != "threads" and getattr(args, name) not in (None, False)]
     if silo_only:
         raise SceneError(f"{silo_only[0]} is an option of `wcmps validate silo`, not of dam_break")
+    set_threads(args.threads)
     from validation.dam_break import validate_dam_break_cli
     args.out = args.out or Path("results/dam_break")
     return validate_dam_break_cli(args)
@@ -140,7 +142,7 @@ def _add_silo_options(parser: argparse.ArgumentParser, suffix: str = "") -> None
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="local worker processes (default: one per case up to the cores)" + suffix)
     parser.add_argument("--threads", type=int, default=None, metavar="N",
-                        help="Numba threads per case (default: cores / workers)" + suffix)
+                        help="Numba threads (silo: per case, default cores / workers; dam_break: of the run)" + suffix)
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="run each case as a task on this Dask distributed scheduler, e.g. "
                              "tcp://host:8786 (needs pip install 'wcmps[distributed]')" + suffix)
@@ -152,6 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="WC-MPS simulation of granular flow (and liquids) in 2-D containers and silos, "
                     "with a DEM reference and validation reports.",
     )
+    from . import __version__
+    parser.add_argument("--version", action="version", version=f"wcmps {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     from .scene import help_text

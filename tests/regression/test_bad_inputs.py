@@ -5,6 +5,8 @@ number of spacings, say so in run.json and on stderr."""
 
 import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -70,6 +72,8 @@ CASES = [
     ("out is a file", None, ["run", "{scene}", "--out", "{scene}"], "is a file, not a folder"),
     ("empty out", None, ["run", "{scene}", "--out", ""], "--out is empty"),
     ("negative threads", None, ["run", "{scene}", "--out", "{out}", "--threads", "-1"],
+     "--threads = -1 must be at least 1"),
+    ("dam_break threads", None, ["validate", "dam_break", "--out", "{out}", "--threads", "-1"],
      "--threads = -1 must be at least 1"),
     ("end time nan", None, ["run", "{scene}", "--out", "{out}", "--end-time", "nan"],
      "--end-time = nan must be a finite number > 0"),
@@ -156,3 +160,14 @@ def test_a_fill_off_the_lattice_states_its_mass_error(tmp_path, capsys):
     assert meta["fill"]["relative_mass_error"] == pytest.approx(0.030 / 0.032 - 1)
     assert "carry -6.25 % of the blocks' mass" in meta["warnings"][0]
     assert "carry -6.25 %" in capsys.readouterr().err
+
+
+def test_version_and_python_m_wcmps(capsys):
+    from wcmps import __version__
+
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["--version"])
+    assert stop.value.code == 0
+    assert capsys.readouterr().out.strip() == f"wcmps {__version__}"
+    done = subprocess.run([sys.executable, "-m", "wcmps", "--version"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == f"wcmps {__version__}"
