@@ -91,7 +91,9 @@ class DischargeLog:
 
     def _write(self, row: tuple) -> None:
         self.rows.append(row)
-        self._writer.writerow([f"{row[0]:.6f}", row[1], f"{row[2]:.6g}", f"{row[3]:.6g}", f"{row[4]:.6g}"])
+        # 9 significant digits: the masses are whole multiples of rho0 l0^2, and inside + discharged
+        # must add up to the fill to the last particle whatever the rounding
+        self._writer.writerow([f"{row[0]:.6f}", row[1], f"{row[2]:.9g}", f"{row[3]:.9g}", f"{row[4]:.9g}"])
 
     def close(self) -> None:
         self._file.close()
