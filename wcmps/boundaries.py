@@ -199,8 +199,17 @@ def coulomb_stick(position, velocity, viscosity, pressure, is_fluid, wall_frame,
     exceeds the cap the wall slides and the drag is scaled by s = F / (D |u_i,t|), else s = 1
     (stick). The drag is lagged (this step's speed, the solve's new one): the scheme of implicit
     Coulomb friction, which can slow a particle to rest but never reverse it.
-    area_norm = 1 / (l0 Z) (1/m)."""
+    area_norm = 1 / (l0 Z) (1/m). A particle with no boundary neighbour keeps stick = 1 (set by
+    the caller) and is skipped after a scan of its list: most particles are in the interior,
+    and the scan costs a lookup per neighbour where the sums cost a kernel evaluation."""
     for i in prange(start, stop):
+        near_wall = False
+        for k in range(offsets[i], offsets[i + 1]):
+            if not is_fluid[neighbours[k]]:
+                near_wall = True
+                break
+        if not near_wall:
+            continue
         drag_x = 0.0
         drag_y = 0.0
         weight_x = 0.0
