@@ -86,3 +86,17 @@ def test_the_stored_references_are_found_by_name(tmp_path):
     for name in ("reference_depth20", "reference"):
         (tmp_path / name / "dem_setup.json").write_text("{}")
     assert [p.name for p in campaign.stored_references(tmp_path)] == ["reference", "reference_depth20"]
+
+
+def test_the_command_line_runs_the_study_for_a_given_reference(depth_study, tmp_path, capsys):
+    from wcmps import cli
+
+    _, root = depth_study
+    code = cli.main(["campaign", "--study", "depth", "--scene", str(root / "tiny_silo_walls.toml"),
+                     "--reference", str(root / "reference_depth20"), "--out", str(tmp_path / "out"),
+                     "--threads", "1", "--workers", "1", "--quiet"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "reference_depth20" in out and "summary:" in out
+    assert (tmp_path / "out" / "reference_depth20" / "report" / "report.md").is_file()
+    assert (tmp_path / "out" / "depth_summary.md").is_file()
