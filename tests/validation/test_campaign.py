@@ -389,3 +389,20 @@ def test_a_walls_variant_reaches_the_scene_that_runs():
     assert coulomb.geometry.front_back is None and coulomb.geometry.condition("bottom").friction_angle == 0.17
     assert coulomb_depth.geometry.front_back.depth == 0.04
     assert free_slip.geometry.condition("right").condition == "free_slip"
+
+
+def test_load_campaign_gives_the_reports_numbers_as_dataframes(local_campaign, tmp_path):
+    from validation.tables import load_campaign
+
+    result, out = local_campaign
+    tables = load_campaign(out)
+    assert list(tables.cases["case"]) == ["same", "cfl_0.4"]
+    assert list(tables.metrics["nrmse"]) == pytest.approx([row["nrmse"] for row in result.scores], rel=1e-8)
+    assert set(tables.surface["source"]) == {"reference", "same", "cfl_0.4"}
+    # the case that is the reference's own run has the reference's profile
+    same = tables.surface[tables.surface["source"] == "same"].reset_index(drop=True)
+    reference = tables.surface[tables.surface["source"] == "reference"].reset_index(drop=True)
+    assert (same["height_m"] - reference["height_m"]).abs().max() < 1e-6
+    assert set(tables.steady_rate["source"]) == {"reference", "same", "cfl_0.4"}
+    with pytest.raises(ValidationError, match="holds no complete campaign report"):
+        load_campaign(tmp_path)
