@@ -8,7 +8,7 @@ Coordinates are written as (x, y, 0). The DEM reference writes the same names, s
 validation layer reads both series with one reader. Each ``.vtu`` carries its own time as the
 field-data array ``TimeValue`` (ParaView shows it for a file opened alone) and is written by
 VTK's own XML writer (through pyvista), binary and zlib-compressed (the 12,511-particle silo
-after settling: 0.57 MB, against 1.9 MB uncompressed).
+after settling: 0.57 MB, in the flow 0.87 MB, against 1.9 MB uncompressed).
 """
 
 from __future__ import annotations
