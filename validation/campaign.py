@@ -704,18 +704,19 @@ def run_depth_study(references: Sequence[Path], scene: str | Path = DEFAULT_SCEN
     out = Path(out)
     results = [run_campaign([case], reference.folder, out / reference.folder.name, study="depth", **campaign_options)
                for case, reference in zip(cases, loaded)]
+    from .tables import load_campaign
+
     rows = []
     for reference, case, result in zip(loaded, cases, results):
-        cases_table = pd.read_csv(result.report_dir / "cases.csv")
+        row = load_campaign(result.report_dir).cases.iloc[0]
         context = json.loads((result.report_dir / "campaign.json").read_text())
-        row = cases_table.iloc[0]
+        dem_rate = context["reference_steady_rate_kg_per_s_per_m"]
+        wcmps_rate = row.get("steady_rate_kg_per_s_per_m", math.nan)
         rows.append({"reference": reference.folder.name, "depth_m": reference.depth, "end_time_s": case.end_time,
-                     "status": row["status"],
-                     "dem_rate_kg_per_s_per_m": context["reference_steady_rate_kg_per_s_per_m"],
-                     "wcmps_rate_kg_per_s_per_m": row.get("steady_rate_kg_per_s_per_m", math.nan),
+                     "status": row["status"], "dem_rate_kg_per_s_per_m": dem_rate,
+                     "wcmps_rate_kg_per_s_per_m": wcmps_rate, "rate_error": wcmps_rate / dem_rate - 1.0,
                      "nrmse_surface_mean": row.get("nrmse_surface_mean", math.nan)})
-    table = pd.DataFrame(rows, columns=[c for c in DEPTH_SUMMARY_COLUMNS if c != "rate_error"])
-    table.insert(6, "rate_error", table["wcmps_rate_kg_per_s_per_m"] / table["dem_rate_kg_per_s_per_m"] - 1.0)
+    table = pd.DataFrame(rows, columns=list(DEPTH_SUMMARY_COLUMNS))
     first = table.iloc[0]
     table["dem_rate_ratio_to_first"] = table["dem_rate_kg_per_s_per_m"] / first["dem_rate_kg_per_s_per_m"]
     table["wcmps_rate_ratio_to_first"] = table["wcmps_rate_kg_per_s_per_m"] / first["wcmps_rate_kg_per_s_per_m"]
