@@ -60,6 +60,7 @@ from wcmps.simulate import json_safe
 from . import ValidationError
 from . import metrics
 from . import observables as obs
+from .granular_slopes import TABLE1 as HERSCHEL_BULKLEY_TABLE1
 
 CASE_DIR = Path(__file__).resolve().parent / "cases" / "silo"
 DEFAULT_SCENE = CASE_DIR / "scene.toml"
@@ -98,6 +99,28 @@ WALL_VARIANTS = {
 }
 
 
+# The rheology study (issue 9): the granular law, everything else the scene's. Each variant
+# replaces the whole [material] table (the laws have different keys) with Table 1's density,
+# friction angle and cap; the Herschel-Bulkley constants are Table 1's (mu0 = 0.5 Pa s^N,
+# N = 0.4, m = 50 s). "herschel_bulkley_paper" is the paper's model as printed: its numerics
+# (harmonic pair viscosity, the full strain-rate invariant, the paper's pressure splitting)
+# as well; "herschel_bulkley" is the same law with the consistent numerics of the scene
+# defaults. "mu_i": Jop, Forterre & Pouliquen (2006), mu_s = tan(0.35 rad) from Table 1,
+# mu_2 and I0 their glass-bead values, d = 2 mm (Table 1) and the grains' own density:
+# Table 1's bulk density over the packing of the DEM reference's grains, 950 / 0.6 = 1583
+# kg/m^3 (dem_setup.json "particle_density"), not glass's 2500, since I measures the grains
+# the scene states (a choice, stated in the note; it is not fitted).
+SILO_GRAIN_DENSITY = 950.0 / 0.6  # kg/m^3: bulk density (Table 1) / packing fraction of the DEM's grains
+PAPER_NUMERICS = {"numerics.pair_viscosity": "harmonic", "numerics.strain_rate_invariant": "full",
+                  "numerics.pressure_splitting": "paper"}
+RHEOLOGY_VARIANTS = {
+    "herschel_bulkley_paper": {"material": dict(HERSCHEL_BULKLEY_TABLE1), **PAPER_NUMERICS},
+    "herschel_bulkley": {"material": dict(HERSCHEL_BULKLEY_TABLE1)},
+    "mu_i": {"material": {"density": 950.0, "rheology": "mu_i", "friction_angle": 0.35, "mu_max": 1e4,
+                          "solid_density": SILO_GRAIN_DENSITY}},
+}
+
+
 STUDIES = {
     # 5, 2.5 and 1.25 mm fit the 150 mm silo and its 40 mm orifice exactly (whole lattice
     # columns, symmetric about the axis); the default 2 mm cuts it as 38 mm (run.json says so).
@@ -106,6 +129,7 @@ STUDIES = {
     "viscosity": Study("viscosity_treatment", ("explicit", "implicit"), "viscous term"),
     "cfl": Study("cfl", (0.2, 0.5, 1.0), "Courant number C (Eq. 21)"),
     "walls": Study("walls", tuple(WALL_VARIANTS), "wall model", WALL_VARIANTS),
+    "rheology": Study("rheology", tuple(RHEOLOGY_VARIANTS), "granular law", RHEOLOGY_VARIANTS),
     # one case per stored DEM reference (``stored_references``), each at its reference's depth:
     # its values are found at run time, so ``run_depth_study`` builds the cases, not study_cases
     "depth": Study("depth", (), "front/back wall distance T (m), one case per stored DEM reference"),

@@ -9,6 +9,7 @@ better than 10 % (the paper's "accurate") because the CFL time-step error is sma
 """
 
 import csv
+import json
 import math
 import re
 
@@ -389,6 +390,25 @@ def test_a_walls_variant_reaches_the_scene_that_runs():
     assert coulomb.geometry.front_back is None and coulomb.geometry.condition("bottom").friction_angle == 0.17
     assert coulomb_depth.geometry.front_back.depth == 0.04
     assert free_slip.geometry.condition("right").condition == "free_slip"
+
+
+def test_a_rheology_variant_runs_its_law_and_keeps_the_rest_of_the_scene():
+    """The rheology study swaps the [material] table (and, for the paper's variant, the numerics
+    it was published with) and nothing else: walls, depth and resolution stay the scene's."""
+    base = campaign._load_scene(campaign.study_cases(None)[0])
+    paper, consistent, mu_i = (campaign._load_scene(case) for case in campaign.study_cases("rheology"))
+    for variant in (paper, consistent, mu_i):
+        assert variant.geometry == base.geometry and variant.numerics.l0 == base.numerics.l0
+        assert variant.material.density == 950.0 and variant.material.parameters["friction_angle"] == 0.35
+    assert paper.material.rheology == consistent.material.rheology == "herschel_bulkley_exp"
+    assert (paper.numerics.pair_viscosity, paper.numerics.strain_rate_invariant,
+            paper.numerics.pressure_splitting) == ("harmonic", "full", "paper")
+    assert (consistent.numerics.pair_viscosity, consistent.numerics.pressure_splitting) == \
+        (base.numerics.pair_viscosity, base.numerics.pressure_splitting)
+    assert mu_i.material.rheology == "mu_i"
+    # I measures the DEM reference's grains: their density, not glass's
+    dem = json.loads((campaign.DEFAULT_REFERENCE / "dem_setup.json").read_text())
+    assert mu_i.material.parameters["solid_density"] == pytest.approx(dem["particle_density"], rel=1e-12)
 
 
 def test_load_campaign_gives_the_reports_numbers_as_dataframes(local_campaign, tmp_path):
