@@ -22,6 +22,7 @@ prints them as JSON.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -35,8 +36,10 @@ L0, LENGTH, HEIGHT = 0.002, 0.1, 0.02
 COULOMB_BED = f'{{ condition = "coulomb", friction_angle = {DELTA} }}'
 
 
-def block_scene(theta_deg: float, bed: str, front_back: str = "", viscosity: float = 1e3):
-    """The block on a bed tilted by theta_deg; ``bed`` is the bottom's condition as TOML."""
+def block_scene(theta_deg: float, bed: str, front_back: str = "", viscosity: float = 1e3,
+                numerics: dict | None = None):
+    """The block on a bed tilted by theta_deg; ``bed`` is the bottom's condition as TOML;
+    ``numerics``: further [numerics] keys (e.g. the wall-friction scheme)."""
     theta = math.radians(theta_deg)
     return scene_module.loads(f"""
 [scene]
@@ -63,7 +66,12 @@ gravity = [{G * math.sin(theta)}, {-G * math.cos(theta)}]
 end_time = 0.2
 output_interval = 0.01
 viscosity_treatment = "implicit"
+{_toml_lines(numerics)}
 """)
+
+
+def _toml_lines(table: dict | None) -> str:
+    return "\n".join(f"{key} = {json.dumps(value)}" for key, value in (table or {}).items())
 
 
 def mean_velocity(state) -> np.ndarray:
@@ -71,20 +79,20 @@ def mean_velocity(state) -> np.ndarray:
     return p.velocity[p.first_fluid:].mean(axis=0)
 
 
-def settled(bed: str, front_back: str = ""):
+def settled(bed: str, front_back: str = "", numerics: dict | None = None):
     """A state of the block after 0.1 s on a level bed (no front/back friction yet), clock at 0."""
-    particles, _ = geometry.build(block_scene(0.0, bed, front_back))
+    particles, _ = geometry.build(block_scene(0.0, bed, front_back, numerics=numerics))
     state = solver.new_state(particles)
-    solver.run(state, solver.Constants.from_scene(block_scene(0.0, bed)), 0.1, [])
+    solver.run(state, solver.Constants.from_scene(block_scene(0.0, bed, numerics=numerics)), 0.1, [])
     state.time = 0.0
     return state
 
 
-def slide(theta_deg: float, bed: str, end: float = 0.2):
+def slide(theta_deg: float, bed: str, end: float = 0.2, numerics: dict | None = None):
     """Settle, tilt, run ``end`` s. Returns (times (K,), mean velocity along the bed (K,), state)."""
-    state = settled(bed)
+    state = settled(bed, numerics=numerics)
     samples = []
-    tilted = solver.Constants.from_scene(block_scene(theta_deg, bed))
+    tilted = solver.Constants.from_scene(block_scene(theta_deg, bed, numerics=numerics))
     solver.run(state, tilted, end, [solver.Schedule(lambda s, c: samples.append((s.time, mean_velocity(s)[0])),
                                                     interval=0.01)])
     t, u = np.array(samples).T

@@ -101,6 +101,15 @@ def cross_walls(before: np.ndarray, position: np.ndarray, velocity: np.ndarray,
 # with it any friction built on the pressure, was 40 % of its weight). The tangential wall
 # coupling is a drag coefficient times the no-slip one and only enters the diagonal of the
 # implicit viscous system, which stays symmetric positive definite.
+#
+# Two schemes (numerics.wall_friction). lagged_drag: s_i from the slip at the start of the step
+# (``coulomb_stick``), optionally re-evaluated from the solved slip (wall_friction_sweeps), an
+# undamped fixed-point iteration; measured in the 5 mm silo it is not converged at one solve and
+# oscillates with more (rate 24.9 / 26.5 / 25.6 kg/s/m at 1 / 2 / 3 solves), and with front/back
+# walls it sticks wherever their split step stopped a grain (u = 0 at the start of the next step
+# gives s = 1). split_step: free slip in the solve (s = 0), then the exact Coulomb update of the
+# tangential velocity with the same cap (``coulomb_split_step``): no lag, no extra solve, and
+# the matrix is the free-slip one (still symmetric positive definite).
 
 from numba import njit, prange  # noqa: E402
 
@@ -173,6 +182,75 @@ def wall_coupling_sum(l0: float, re: float, rows: int) -> float:
     return total
 
 
+@njit(inline="always", cache=True)
+def _wall_sums(position, pressure, is_fluid, wall_frame, beta_max, offsets, neighbours, re, i):
+    """The Coulomb-wall sums of fluid particle i (see ``coulomb_stick``): for the bed (tangent x)
+    and the side walls (tangent y), the no-slip drag sums sum_j beta_ij W_ij / 2, the weight sums
+    sum_j W_ij, the friction sums sum_j tan(delta_j) W_ij, and the material pressure at each face
+    (Pa, extrapolated along its normal, >= 0). Returns (drag_x, drag_y, weight_x, weight_y,
+    friction_x, friction_y, pressure_bed, pressure_side); all zero without Coulomb neighbours."""
+    drag_x = 0.0
+    drag_y = 0.0
+    weight_x = 0.0
+    weight_y = 0.0
+    friction_x = 0.0
+    friction_y = 0.0
+    material_pressure = pressure[i]
+    material_weight = 1.0
+    slope_x = 0.0  # sums of the one-sided pressure derivatives along x and y
+    slope_y = 0.0
+    moment_x = 0.0
+    moment_y = 0.0
+    front_bed = 0.0  # signed step from i to the bed's (or lid's) face along y, and to a side face along x, m
+    front_side = 0.0
+    for k in range(offsets[i], offsets[i + 1]):
+        j = neighbours[k]
+        dx = position[j, 0] - position[i, 0]
+        dy = position[j, 1] - position[i, 1]
+        w = weight(np.sqrt(dx * dx + dy * dy), re)
+        if w <= 0.0:
+            continue
+        if is_fluid[j]:
+            material_pressure += pressure[j] * w
+            material_weight += w
+            f = w / (dx * dx + dy * dy)
+            slope_x += (pressure[j] - pressure[i]) * dx * f
+            moment_x += dx * dx * f
+            slope_y += (pressure[j] - pressure[i]) * dy * f
+            moment_y += dy * dy * f
+            continue
+        if int(wall_frame[j, 3]) != COULOMB:
+            continue
+        beta = no_slip_factor(position, i, j, wall_frame, beta_max)
+        if int(wall_frame[j, 0]) == 1:  # bed or lid: tangent along x
+            drag_x += 0.5 * beta * w
+            weight_x += w
+            friction_x += wall_frame[j, 4] * w
+            front_bed = wall_frame[j, 1] - position[i, 1]  # signed: the step to the face along y
+        else:  # side wall: tangent along y
+            drag_y += 0.5 * beta * w
+            weight_y += w
+            friction_y += wall_frame[j, 4] * w
+            front_side = wall_frame[j, 1] - position[i, 0]  # signed: the step to the face along x
+    smoothed = material_pressure / material_weight
+    # extrapolated to the face along its normal with the material's one-sided derivative
+    d_y = slope_y / moment_y if moment_y > 0.0 else 0.0
+    d_x = slope_x / moment_x if moment_x > 0.0 else 0.0
+    pressure_bed = max(smoothed + d_y * front_bed, 0.0)
+    pressure_side = max(smoothed + d_x * front_side, 0.0)
+    return drag_x, drag_y, weight_x, weight_y, friction_x, friction_y, pressure_bed, pressure_side
+
+
+@njit(inline="always", cache=True)
+def _near_wall(is_fluid, offsets, neighbours, i):
+    """Whether fluid particle i has a boundary particle in its list (a lookup per neighbour,
+    where the wall sums cost a kernel evaluation: most particles are in the interior)."""
+    for k in range(offsets[i], offsets[i + 1]):
+        if not is_fluid[neighbours[k]]:
+            return True
+    return False
+
+
 @njit(parallel=True, cache=True)
 def coulomb_stick(position, velocity, viscosity, pressure, is_fluid, wall_frame, beta_max, offsets, neighbours,
                   re, scale, area_norm, start, stop, stick):
@@ -203,66 +281,49 @@ def coulomb_stick(position, velocity, viscosity, pressure, is_fluid, wall_frame,
     the caller) and is skipped after a scan of its list: most particles are in the interior,
     and the scan costs a lookup per neighbour where the sums cost a kernel evaluation."""
     for i in prange(start, stop):
-        near_wall = False
-        for k in range(offsets[i], offsets[i + 1]):
-            if not is_fluid[neighbours[k]]:
-                near_wall = True
-                break
-        if not near_wall:
+        if not _near_wall(is_fluid, offsets, neighbours, i):
             continue
-        drag_x = 0.0
-        drag_y = 0.0
-        weight_x = 0.0
-        weight_y = 0.0
-        friction_x = 0.0
-        friction_y = 0.0
-        material_pressure = pressure[i]
-        material_weight = 1.0
-        slope_x = 0.0  # sums of the one-sided pressure derivatives along x and y
-        slope_y = 0.0
-        moment_x = 0.0
-        moment_y = 0.0
-        front_bed = 0.0  # signed step from i to the bed's (or lid's) face along y, and to a side face along x, m
-        front_side = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
-            j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            w = weight(np.sqrt(dx * dx + dy * dy), re)
-            if w <= 0.0:
-                continue
-            if is_fluid[j]:
-                material_pressure += pressure[j] * w
-                material_weight += w
-                f = w / (dx * dx + dy * dy)
-                slope_x += (pressure[j] - pressure[i]) * dx * f
-                moment_x += dx * dx * f
-                slope_y += (pressure[j] - pressure[i]) * dy * f
-                moment_y += dy * dy * f
-                continue
-            if int(wall_frame[j, 3]) != COULOMB:
-                continue
-            beta = no_slip_factor(position, i, j, wall_frame, beta_max)
-            if int(wall_frame[j, 0]) == 1:  # bed or lid: tangent along x
-                drag_x += 0.5 * beta * w
-                weight_x += w
-                friction_x += wall_frame[j, 4] * w
-                front_bed = wall_frame[j, 1] - position[i, 1]  # signed: the step to the face along y
-            else:  # side wall: tangent along y
-                drag_y += 0.5 * beta * w
-                weight_y += w
-                friction_y += wall_frame[j, 4] * w
-                front_side = wall_frame[j, 1] - position[i, 0]  # signed: the step to the face along x
-        smoothed = material_pressure / material_weight
-        # extrapolated to the face along its normal with the material's one-sided derivative
-        d_y = slope_y / moment_y if moment_y > 0.0 else 0.0
-        d_x = slope_x / moment_x if moment_x > 0.0 else 0.0
-        pressure_bed = max(smoothed + d_y * front_bed, 0.0)
-        pressure_side = max(smoothed + d_x * front_side, 0.0)
+        drag_x, drag_y, weight_x, weight_y, friction_x, friction_y, pressure_bed, pressure_side = _wall_sums(
+            position, pressure, is_fluid, wall_frame, beta_max, offsets, neighbours, re, i)
         drag_bed = scale * viscosity[i] * drag_x
         drag_side = scale * viscosity[i] * drag_y
         stick[i, 0] = _stick(drag_bed, velocity[i, 0], weight_x, friction_x, pressure_bed * weight_x * area_norm)
         stick[i, 1] = _stick(drag_side, velocity[i, 1], weight_y, friction_y, pressure_side * weight_y * area_norm)
+
+
+@njit(parallel=True, cache=True)
+def coulomb_split_step(position, velocity, pressure, is_fluid, wall_frame, offsets, neighbours, re, area_norm,
+                       rho0, dt, start, stop):
+    """Coulomb wall friction as a split step (numerics.wall_friction = "split_step"): the solve
+    treats Coulomb walls as free slip, then each fluid particle near one loses, per tangential
+    component t, dt F_i,t / rho0 of its speed, F_i,t = tan(delta_w) P_face,i a_i,t (N/m^3, the
+    friction cap of ``coulomb_stick``), stopping where that is more than its speed and never
+    reversing it: the exact Coulomb update of the velocity the other forces made, as for the
+    front and back walls (``front_back_friction``), with no lag and no iteration. The position
+    moves with the velocity change (r += dt du). velocity, position: (N, 2)."""
+    for i in prange(start, stop):
+        if not _near_wall(is_fluid, offsets, neighbours, i):
+            continue
+        drag_x, drag_y, weight_x, weight_y, friction_x, friction_y, pressure_bed, pressure_side = _wall_sums(
+            position, pressure, is_fluid, wall_frame, 2.0, offsets, neighbours, re, i)
+        if weight_x > 0.0:
+            cap = friction_x * pressure_bed * area_norm  # (sum tan W / sum W) * P * (sum W) * area_norm
+            _coulomb_component(position, velocity, i, 0, dt * cap / rho0, dt)
+        if weight_y > 0.0:
+            cap = friction_y * pressure_side * area_norm
+            _coulomb_component(position, velocity, i, 1, dt * cap / rho0, dt)
+
+
+@njit(inline="always", cache=True)
+def _coulomb_component(position, velocity, i, k, loss, dt):
+    """u_k <- sign(u_k) max(0, |u_k| - loss), r_k moving with the change; loss >= 0 (m/s)."""
+    u = velocity[i, k]
+    if u > 0.0:
+        new = max(0.0, u - loss)
+    else:
+        new = min(0.0, u + loss)
+    position[i, k] += dt * (new - u)
+    velocity[i, k] = new
 
 
 @njit(inline="always", cache=True)

@@ -133,6 +133,17 @@ NUMERICS_SCHEMA = {
     "strain_rate_invariant": Key("str", default="deviatoric", choices=("full", "deviatoric"),
                                  doc="||E|| the rheology sees: full = sqrt(E:E/2) (Eq. 11, the paper); deviatoric = "
                                      "the same of E - tr(E)/2 I, leaving out the artificial compressibility div u"),
+    "wall_friction": Key("str", default="lagged_drag", choices=("lagged_drag", "split_step"),
+                         doc="Coulomb walls: lagged_drag = the no-slip drag of the implicit solve scaled down where "
+                             "it would pass the friction cap, from the slip at the start of the step "
+                             "(wall_friction_sweeps re-evaluates it); split_step = free slip in the solve, then the "
+                             "exact Coulomb update of the tangential velocity (as the front/back walls)"),
+    "wall_friction_sweeps": Key("int", default=1, low=1, high=20,
+                                doc="implicit viscous solves per step where a wall is coulomb: 1 = the wall factors lagged from "
+                                    "the start of the step; k > 1 re-evaluates them from the solved velocity and "
+                                    "solves again, k - 1 times (a fixed-point iteration on the slip)"),
+    "wall_friction_tolerance": Key("float", default=1e-3, low=0.0, high=1.0,
+                                   doc="the sweeps stop early once no Coulomb factor (0-1) changed by more than this"),
     "pair_viscosity": Key("str", default="arithmetic", choices=("harmonic", "arithmetic"),
                           doc="viscosity of a particle pair in Eq. 18: harmonic = 2 mu_i mu_j/(mu_i + mu_j) (the paper); "
                               "arithmetic = (mu_i + mu_j)/2, the pair force of the mean of the two stresses"),
@@ -219,6 +230,9 @@ class Numerics:
     pressure_splitting: str = "incremental"
     strain_rate_invariant: str = "deviatoric"
     pair_viscosity: str = "arithmetic"
+    wall_friction: str = "lagged_drag"
+    wall_friction_sweeps: int = 1
+    wall_friction_tolerance: float = 1e-3
 
     @property
     def re(self) -> float:

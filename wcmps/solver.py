@@ -65,6 +65,9 @@ class Constants:
     incremental_pressure: bool = False  # numerics.pressure_splitting = "incremental"
     deviatoric_strain_rate: bool = False  # numerics.strain_rate_invariant = "deviatoric"
     pair_viscosity: str = "harmonic"  # numerics.pair_viscosity
+    wall_friction_split: bool = False  # numerics.wall_friction = "split_step"
+    wall_friction_sweeps: int = 1  # numerics.wall_friction_sweeps
+    wall_friction_tolerance: float = 1e-3  # numerics.wall_friction_tolerance
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -90,7 +93,9 @@ class Constants:
             front_back_coefficient=_front_back_coefficient(scene),
             incremental_pressure=num.pressure_splitting == "incremental",
             deviatoric_strain_rate=num.strain_rate_invariant == "deviatoric",
-            pair_viscosity=num.pair_viscosity,
+            pair_viscosity=num.pair_viscosity, wall_friction_sweeps=num.wall_friction_sweeps,
+            wall_friction_split=num.wall_friction == "split_step",
+            wall_friction_tolerance=num.wall_friction_tolerance,
         )
 
     @property
@@ -249,15 +254,20 @@ def max_speed(p: Particles) -> float:
 
 # ------------------------------------------------------------------ the step
 
-def wall_stick(state: State, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray) -> np.ndarray:
+def wall_stick(state: State, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray,
+               velocity: np.ndarray | None = None) -> np.ndarray:
     """The Coulomb factors (N, 2) of the wall condition (``boundaries.coulomb_stick``) from the
     state at the start of the step (velocity, pressure, and the viscosity of the last step: the
-    friction is lagged by one step); all ones when no wall is coulomb (no_slip and free_slip need
-    no factor) and on the first step (the wall starts stuck)."""
+    friction is lagged by one step), or from ``velocity`` (N, 2) instead of the state's (a
+    further sweep of ``wall_friction_sweeps``); all ones when no wall is coulomb (no_slip and
+    free_slip need no factor) and on the first step (the wall starts stuck)."""
     p = state.particles
+    if c.coulomb_walls and c.wall_friction_split:
+        return np.zeros((p.count, 2))  # free slip in the solve; the friction is a split step after it
     stick = np.ones((p.count, 2))
     if c.coulomb_walls and state.step > 0:
-        boundaries.coulomb_stick(p.position, p.velocity, p.viscosity, p.pressure, is_fluid, p.wall_frame,
+        boundaries.coulomb_stick(p.position, p.velocity if velocity is None else velocity, p.viscosity, p.pressure,
+                                 is_fluid, p.wall_frame,
                                  c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.viscous_scale,
                                  c.wall_area_norm, p.first_fluid, p.count, stick)
     return stick
@@ -291,7 +301,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     u* = u + dt (g + (div tau - (1 - alpha) grad p^n) / rho0), r* = r + dt u*, n*;
     3. p^{n+1} from n* (Eqs. 9, 19), ghosts from walls;
     4. corrector u' = -alpha dt grad p^{n+1} / rho0 at r*; u = u* + u', r = r* + dt u';
-    5. (scenes with front/back walls) their Coulomb friction as a split step on the new velocity.
+    5. (wall_friction = "split_step") the Coulomb walls' friction, then (scenes with front/back walls)
+       theirs, each as a split step on the new velocity.
 
     Accelerations divide by rho0, not rho_i = rho0 n_i/n0: in the bulk they differ by the ~1 %
     of weak compressibility, while at the free surface n_i drops because neighbours are missing,
@@ -342,12 +353,24 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         previous = state.viscous_change
         if previous is not None and previous.shape == guess.shape:
             guess[start:] += previous[start:]
-        solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame, stick,
-                                           c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.viscous_scale, dt / c.rho0,
-                                           start, c.implicit_tolerance, c.implicit_max_iterations, c.pair_viscosity)
+        sweeps = c.wall_friction_sweeps if (c.coulomb_walls and not c.wall_friction_split) else 1
+        total_iterations = 0
+        for sweep in range(sweeps):
+            if sweep > 0:  # the wall factors from the slip the last solve gave, then solve again
+                updated = wall_stick(state, c, nl, is_fluid, solved)
+                change = float(np.abs(updated - stick).max())
+                stick = updated
+                if change <= c.wall_friction_tolerance:
+                    break  # a fixed point of the slip: the last solve stands
+                guess = solved
+            solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
+                                               stick, c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re,
+                                               c.viscous_scale, dt / c.rho0, start, c.implicit_tolerance,
+                                               c.implicit_max_iterations, c.pair_viscosity)
+            total_iterations += iterations
         state.viscous_change = solved - p.velocity
         velocity[:] = solved[start:]
-        state.implicit_solves.add(iterations)
+        state.implicit_solves.add(total_iterations)  # CG iterations of all the step's sweeps
     p.position[start:] += dt * velocity
 
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density)
@@ -363,6 +386,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         correction = (-c.alpha * dt / c.rho0) * grad[start:]
         velocity += correction
         p.position[start:] += dt * correction
+    if c.coulomb_walls and c.wall_friction_split:
+        boundaries.coulomb_split_step(p.position, p.velocity, p.pressure, is_fluid, p.wall_frame, nl.offsets,
+                                      nl.neighbours, c.re, c.wall_area_norm, c.rho0, dt, start, stop)
     if c.front_back_coefficient > 0:
         boundaries.front_back_friction(p.position, p.velocity, mech, c.front_back_coefficient, dt, start, stop)
     corrections, through = boundaries.cross_walls(before, p.position[start:], velocity, c.container, c.walls,

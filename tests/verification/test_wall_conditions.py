@@ -69,6 +69,25 @@ def test_coulomb_block_slides_above_the_friction_angle(coulomb_30, free_slip_30)
     assert state.wall_collisions == 0
 
 
+@pytest.mark.parametrize("scheme", [{"wall_friction_sweeps": 3}, {"wall_friction": "split_step"}],
+                         ids=["three_sweeps", "split_step"])
+def test_other_wall_friction_schemes_keep_the_coulomb_block_answers(coulomb_30, scheme):
+    """The lagged drag re-evaluated within the step (3 sweeps) and the split step (free slip in
+    the solve, then the exact Coulomb update) must give the block what the lagged drag gives it:
+    a block sliding steadily is the lagged scheme's fixed point already, and the split step
+    takes the same cap off its speed. Same acceleration within 5 % of the friction force
+    tan(delta) g cos(theta) (measured: 0.01 % for 3 sweeps, 0.9 % for the split step, which
+    sees the pressure after the step's corrector), and at rest at 5 degrees as the lagged one."""
+    t, u, _ = slide(30.0, COULOMB_BED, numerics=scheme)
+    lagged = acceleration(*coulomb_30[:2])
+    friction = G * math.tan(DELTA) * math.cos(math.radians(30.0))
+    assert abs(acceleration(t, u) - lagged) < 0.05 * friction
+    t, u, _ = slide(5.0, COULOMB_BED, numerics=scheme)
+    free = G * math.sin(math.radians(5.0))
+    assert abs(acceleration(t, u)) < 0.01 * free
+    assert abs(u[-1]) < 0.02 * free * t[-1]
+
+
 # ------------------------------------------------------------------ front and back walls
 
 def test_front_back_update_is_exact_coulomb():
