@@ -47,9 +47,33 @@ CONSISTENT = {"pair_viscosity": "arithmetic", "strain_rate_invariant": "deviator
 @pytest.mark.slow
 def test_drained_heap_stands_at_the_mohr_coulomb_angle():
     result = drained_heap(l0=0.006, width=0.3, fill=0.048, orifice=0.03, settle=0.2, drain=1.8, numerics=CONSISTENT)
+    assert_heap_at_rest_at(result, THETA_C, earlier=1.8, end=2.0)
+
+
+def assert_heap_at_rest_at(result: dict, angle_deg: float, earlier: float, end: float) -> None:
+    """The criteria of the module docstring: enough surface points, every fitted grain slower
+    than 1 % of sqrt(2 g l0) at the end, none leaving in the last sample, the slope at ``earlier``
+    and ``end`` (s) within 0.5 deg, and the end slope within 2 deg of ``angle_deg``."""
     assert result["fit_points"] >= 5, result["fit_points"]
-    assert result["history"][-1][1] < 0.01 * math.sqrt(2 * 9.81 * 0.006), result["history"][-1]  # at rest
+    assert result["history"][-1][1] < 0.01 * math.sqrt(2 * 9.81 * result["l0_m"]), result["history"][-1]
     assert result["history"][-1][2] == result["history"][-2][2]  # none leaving any more
     slopes = {round(h[0], 3): h[3] for h in result["history"]}
-    assert abs(slopes[2.0] - slopes[1.8]) < 0.5, slopes  # the surface has stopped moving
-    assert abs(result["slope_deg"] - THETA_C) < 2.0, result["slope_deg"]
+    assert abs(slopes[end] - slopes[earlier]) < 0.5, slopes  # the surface has stopped moving
+    assert abs(result["slope_deg"] - angle_deg) < 2.0, result["slope_deg"]
+
+
+# mu(I) (Jop, Forterre & Pouliquen 2006): at rest |tau| <= mu_s p, mu_s = tan(phi), so a free
+# surface stands up to tan(theta) = mu_s: theta = phi = 20.05 deg (the same infinite-slope argument
+# as above, with mu_s in place of sin(phi)). The same heap and tolerance; rho_s = 950 / 0.6, the
+# silo scene's. It needs longer to stop dribbling: drained 2.2 s. Measured (2026-12-18): no grain
+# leaving after 1.9 s, max speed 0.33 mm/s at 2.4 s, 18.34 deg (6 points) at 2.4 s, 18.35 at 2.0 s:
+# 1.7 deg below phi, and still (0.01 deg in 0.4 s).
+PHI_DEG = math.degrees(0.35)
+
+
+@pytest.mark.slow
+def test_mu_i_drained_heap_stands_at_the_static_friction_angle():
+    material = {"rheology": "mu_i", "solid_density": 950.0 / 0.6}
+    result = drained_heap(l0=0.006, width=0.3, fill=0.048, orifice=0.03, settle=0.2, drain=2.2, material=material,
+                          numerics=CONSISTENT)
+    assert_heap_at_rest_at(result, PHI_DEG, earlier=2.2, end=2.4)
