@@ -305,7 +305,7 @@ def coulomb_split_step(position, velocity, pressure, is_fluid, wall_frame, offse
         if not _near_wall(is_fluid, offsets, neighbours, i):
             continue
         drag_x, drag_y, weight_x, weight_y, friction_x, friction_y, pressure_bed, pressure_side = _wall_sums(
-            position, pressure, is_fluid, wall_frame, 2.0, offsets, neighbours, re, i)
+            position, pressure, is_fluid, wall_frame, 1.0, offsets, neighbours, re, i)  # drag sums unused here
         if weight_x > 0.0:
             cap = friction_x * pressure_bed * area_norm  # (sum tan W / sum W) * P * (sum W) * area_norm
             _coulomb_component(position, velocity, i, 0, dt * cap / rho0, dt)

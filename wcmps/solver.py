@@ -294,6 +294,32 @@ def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, w
     return mech
 
 
+def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray,
+                           stick: np.ndarray, guess: np.ndarray, dt: float) -> tuple[np.ndarray, int]:
+    """Eq. 18 solved by CG for the new velocity (N, 2), the state's velocity being the right-hand
+    side; returns it with the CG iterations of the step. With lagged-drag Coulomb walls and
+    wall_friction_sweeps = k > 1, the wall factors are re-evaluated from the solved slip and the
+    system solved again, up to k solves, stopping early once no factor moved by more than
+    wall_friction_tolerance (an undamped fixed-point iteration on the slip)."""
+    p = state.particles
+    sweeps = c.wall_friction_sweeps if (c.coulomb_walls and not c.wall_friction_split) else 1
+    total_iterations = 0
+    for sweep in range(sweeps):
+        if sweep > 0:  # the wall factors from the slip the last solve gave, then solve again
+            updated = wall_stick(state, c, nl, is_fluid, solved)
+            change = float(np.abs(updated - stick).max())
+            stick = updated
+            if change <= c.wall_friction_tolerance:
+                break  # a fixed point of the slip: the last solve stands
+            guess = solved
+        solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
+                                           stick, c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re,
+                                           c.viscous_scale, dt / c.rho0, p.first_fluid, c.implicit_tolerance,
+                                           c.implicit_max_iterations, c.pair_viscosity)
+        total_iterations += iterations
+    return solved, total_iterations
+
+
 def step(state: State, c: Constants, next_event: float = math.inf, with_strain_rate: bool = False) -> float:
     """One predictor-corrector step (Eq. 20). Returns dt (s).
 
@@ -353,24 +379,10 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         previous = state.viscous_change
         if previous is not None and previous.shape == guess.shape:
             guess[start:] += previous[start:]
-        sweeps = c.wall_friction_sweeps if (c.coulomb_walls and not c.wall_friction_split) else 1
-        total_iterations = 0
-        for sweep in range(sweeps):
-            if sweep > 0:  # the wall factors from the slip the last solve gave, then solve again
-                updated = wall_stick(state, c, nl, is_fluid, solved)
-                change = float(np.abs(updated - stick).max())
-                stick = updated
-                if change <= c.wall_friction_tolerance:
-                    break  # a fixed point of the slip: the last solve stands
-                guess = solved
-            solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
-                                               stick, c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re,
-                                               c.viscous_scale, dt / c.rho0, start, c.implicit_tolerance,
-                                               c.implicit_max_iterations, c.pair_viscosity)
-            total_iterations += iterations
+        solved, iterations = implicit_viscous_solve(state, c, nl, is_fluid, stick, guess, dt)
         state.viscous_change = solved - p.velocity
         velocity[:] = solved[start:]
-        state.implicit_solves.add(total_iterations)  # CG iterations of all the step's sweeps
+        state.implicit_solves.add(iterations)
     p.position[start:] += dt * velocity
 
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density)
