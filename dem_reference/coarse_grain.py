@@ -9,7 +9,8 @@ w_pc = wx_p(i) wy_p(j), each factor summing to one. Then, for a silo of depth D,
 
     bulk_density_c   = sum_p m_p w_pc / (h^2 D)             (kg/m^3)
     solid_fraction_c = sum_p V_p w_pc / (h^2 D)
-    velocity_c       = sum_p m_p v_p w_pc / sum_p m_p w_pc  (m/s; 0 where no grain reaches)
+    velocity_c       = sum_p m_p v_p w_pc / sum_p m_p w_pc  (m/s; 0 where no grain reaches,
+                                                          NaN there in the files written)
 
 so that sum_c bulk_density_c h^2 D = sum_p m_p exactly (to round-off) for every grain whose
 kernel lies inside the grid. Kernel weight falling outside the grid is lost, except that with
@@ -25,6 +26,7 @@ point order (x fastest).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -35,7 +37,6 @@ from scipy.special import erf
 from wcmps.vtk_io import read_pvd, write_pvd  # one .pvd implementation for both codes' series
 
 from .dumps import ParticleSnapshot
-from .vtk_files import read_image_data, write_image_data
 
 
 @dataclass(frozen=True)
@@ -175,35 +176,76 @@ def coarse_grain_snapshot(snapshot: ParticleSnapshot, grid: Grid, width: float, 
                         fold_x=fold_x)
 
 
-def write_fields(path: str | Path, fields: Fields, dtype=np.float32) -> None:
-    """Write fields as a ``.vti`` (points at the grid points, z = 0); float32 by default,
-    which keeps 7 digits, plenty for fields compared at the percent level."""
+def fields_to_image(fields: Fields, dtype=np.float32):
+    """The fields as a ``pyvista.ImageData``: points at the grid points (z = 0), nx x ny x 1.
+
+    Point arrays (VTK order, x fastest): solid_fraction, bulk_density (kg/m^3), both (n,), and
+    velocity (n, 3) m/s, where n = nx ny. Velocity is NaN where the cell holds no grain
+    (bulk_density == 0): ``coarse_grain`` gives those cells 0, which ParaView would colour as
+    material at rest; NaN shows them as no data. Field data: TimeValue (s), depth (m) and the
+    exact cell edges x_low, y_low (m), since origin - h/2 would not round-trip.
+    """
+    import pyvista
+
     grid = fields.grid
-    origin = (grid.x_low + 0.5 * grid.spacing, grid.y_low + 0.5 * grid.spacing, 0.0)
-    point_data = {
-        "solid_fraction": fields.solid_fraction.reshape(-1).astype(dtype),
-        "bulk_density": fields.bulk_density.reshape(-1).astype(dtype),
-        "velocity": fields.velocity.reshape(-1, 3).astype(dtype),
-    }
-    write_image_data(path, origin, (grid.spacing,) * 3, (grid.nx, grid.ny, 1), point_data,
-                     field_data={"TimeValue": fields.time, "depth": fields.depth,
-                                 # exact cell edges: origin - h/2 would not round-trip
-                                 "x_low": grid.x_low, "y_low": grid.y_low})
+    image = pyvista.ImageData(dimensions=(grid.nx, grid.ny, 1), spacing=(grid.spacing,) * 3,
+                              origin=(grid.x_low + 0.5 * grid.spacing, grid.y_low + 0.5 * grid.spacing, 0.0))
+    velocity = fields.velocity.reshape(-1, 3).astype(dtype)
+    velocity[fields.bulk_density.reshape(-1) == 0.0] = np.nan
+    image.point_data["solid_fraction"] = fields.solid_fraction.reshape(-1).astype(dtype)
+    image.point_data["bulk_density"] = fields.bulk_density.reshape(-1).astype(dtype)
+    image.point_data["velocity"] = velocity
+    for name, value in (("TimeValue", fields.time), ("depth", fields.depth),
+                        ("x_low", grid.x_low), ("y_low", grid.y_low)):
+        image.field_data[name] = np.array([value], dtype=np.float64)
+    return image
+
+
+def image_to_fields(image) -> Fields:
+    """Fields from a ``pyvista.ImageData`` laid out as :func:`fields_to_image` writes it
+    (arrays come back as float64, (ny, nx[, 3])).
+
+    A NaN velocity in a cell without grains becomes 0 again, the in-memory convention of
+    :func:`coarse_grain`; files written before the NaN marking (the stored references) hold 0
+    there, so both read the same. Raises KeyError naming a missing point field.
+    """
+    nx, ny, _ = (int(n) for n in image.dimensions)
+    spacing = float(image.spacing[0])
+    field_data = {name: float(image.field_data[name][0]) for name in image.field_data.keys()}
+    grid = Grid(x_low=field_data.get("x_low", float(image.origin[0]) - 0.5 * spacing),
+                y_low=field_data.get("y_low", float(image.origin[1]) - 0.5 * spacing),
+                spacing=spacing, nx=nx, ny=ny)
+    for name in ("solid_fraction", "bulk_density", "velocity"):
+        if name not in image.point_data:
+            raise KeyError(name)
+    bulk_density = np.asarray(image.point_data["bulk_density"], dtype=np.float64).reshape(ny, nx)
+    velocity = np.asarray(image.point_data["velocity"], dtype=np.float64).reshape(ny, nx, 3)
+    empty = np.isnan(velocity) & (bulk_density == 0.0)[:, :, None]
+    velocity[empty] = 0.0
+    return Fields(time=field_data.get("TimeValue", float("nan")), grid=grid,
+                  depth=field_data.get("depth", float("nan")),
+                  solid_fraction=np.asarray(image.point_data["solid_fraction"],
+                                            dtype=np.float64).reshape(ny, nx),
+                  bulk_density=bulk_density, velocity=velocity)
+
+
+def write_fields(path: str | Path, fields: Fields, dtype=np.float32) -> None:
+    """Write fields as a ``.vti`` with VTK's XML writer (binary, zlib-compressed), atomically;
+    float32 by default, which keeps 7 digits, plenty for fields compared at the percent level.
+    See :func:`fields_to_image` for the layout."""
+    path = Path(path)
+    # VTK picks its writer by the extension, so the temporary name keeps ".vti"
+    temporary = path.with_name(f".{path.stem}.partial{path.suffix}")
+    fields_to_image(fields, dtype).save(temporary, binary=True, compression="zlib")
+    os.replace(temporary, path)
 
 
 def read_fields(path: str | Path) -> Fields:
-    """Read a ``.vti`` written by :func:`write_fields` (arrays come back as float64)."""
-    grid_info, data, field_data = read_image_data(path)
-    nx, ny, _ = grid_info["shape"]
-    spacing = grid_info["spacing"][0]
-    grid = Grid(x_low=field_data.get("x_low", grid_info["origin"][0] - 0.5 * spacing),
-                y_low=field_data.get("y_low", grid_info["origin"][1] - 0.5 * spacing),
-                spacing=spacing, nx=nx, ny=ny)
-    return Fields(time=field_data.get("TimeValue", float("nan")), grid=grid,
-                  depth=field_data.get("depth", float("nan")),
-                  solid_fraction=data["solid_fraction"].astype(np.float64).reshape(ny, nx),
-                  bulk_density=data["bulk_density"].astype(np.float64).reshape(ny, nx),
-                  velocity=data["velocity"].astype(np.float64).reshape(ny, nx, 3))
+    """Read a ``.vti`` written by :func:`write_fields` (or by the hand-written writer of the
+    stored references) with VTK's reader; see :func:`image_to_fields`."""
+    import pyvista
+
+    return image_to_fields(pyvista.read(Path(path)))
 
 
 def write_field_series(fields_series: Iterable[Fields], out_folder: str | Path,

@@ -274,9 +274,10 @@ REFERENCE_README = """# DEM reference of this case
 Reduced from a LIGGGHTS run made by `dem_reference` (the `wcmps` repository). Files:
 
 - `fields/fields.pvd` + `fields_<k>.vti`: depth-averaged coarse-grained fields (solid_fraction,
-  bulk_density in kg/m^3, velocity in m/s as (vx, vy_vertical, vz_depth)) on a regular grid,
-  solver coordinates (x across, y up, bed at y = 0), times in s from the orifice opening.
-  Read them with `dem_reference.coarse_grain.read_field_series`.
+  bulk_density in kg/m^3, velocity in m/s as (vx, vy_vertical, vz_depth); NaN in cells
+  holding no grain) on a regular grid, solver coordinates (x across, y up, bed at y = 0), times
+  in s from the orifice opening. Read them with `dem_reference.coarse_grain.read_field_series`
+  (empty cells' velocity back to 0) or with any VTK reader (ParaView, pyvista).
 - `discharge.csv`: time_s, discharged_mass_kg (crossed the counting plane), mass_in_silo_kg.
 - `liggghts/`: the generated input scripts and STL meshes; `dem_setup.json`: the setup.
 - `run_metadata.json`: LIGGGHTS version, wall time, dt, particle counts, measured packing,
