@@ -34,8 +34,10 @@ Definitions (SI units; x across the width, y vertical with the bed at y = 0):
   (``steady_window``: after the start-up transient, the first grains needing ~0.05 s to leave
   and the flow ~0.1 s to establish; a run shorter than 0.4 s uses its second half).
 
-Each observable is written as CSV and as a VTK polyline (``.vtu`` of line segments, meshio),
-with a ``.pvd`` collection for the surface series; :func:`write_observables`.
+Each profile is written as CSV and as a VTK polyline (``.vtu`` of line segments, meshio),
+with a ``.pvd`` collection for the surface series; the discharge, a time series, as CSV only (a
+curve (t, M) stored as point coordinates is no geometry a VTK viewer can use);
+:func:`write_observables`.
 """
 
 from __future__ import annotations
@@ -507,7 +509,7 @@ def _write_polyline(path: Path, points: np.ndarray, point_data: dict[str, np.nda
 def write_observables(folder: str | Path, observables: Observables, snapshots: bool = False) -> Path:
     """CSV and VTK of every observable into ``folder`` (created): surface.csv +
     surface_<k>.vtu + surface.pvd, vertical_velocity.csv + vertical_velocity_z<mm>mm.vtu,
-    discharge.csv + discharge.vtu (the curve (t, M(t), 0)), steady_rate.csv; with
+    discharge.csv (the time series), steady_rate.csv; with
     ``snapshots`` also the fields at the plan's times (fields_<k>.vti + fields.pvd)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -531,9 +533,6 @@ def write_observables(folder: str | Path, observables: Observables, snapshots: b
                         {"vertical_velocity": profile.vertical_velocity, "velocity": vectors})
     d = observables.discharge
     _write_csv(folder / DISCHARGE_CSV, DISCHARGE_COLUMNS, zip(d.time, d.mass_inside, d.discharged, d.rate))
-    _write_polyline(folder / "discharge.vtu", np.column_stack([d.time, d.mass_inside, np.zeros_like(d.time)]),
-                    {"mass_inside_kg_per_m": d.mass_inside, "discharged_mass_kg_per_m": d.discharged,
-                     "discharge_rate_kg_per_s_per_m": d.rate})
     s = observables.steady
     _write_csv(folder / STEADY_CSV, STEADY_COLUMNS,
                [(s.rate, s.window[0], s.window[1], s.samples, s.residual, observables.settled_density)])

@@ -7,6 +7,7 @@ import math
 
 import meshio
 import numpy as np
+import pandas
 import pytest
 from scipy.special import erfc
 
@@ -242,7 +243,9 @@ def test_observables_round_trip_through_csv_and_vtk(tmp_path):
     velocity_line = meshio.read(folder / "vertical_velocity_z80mm.vtu")
     np.testing.assert_allclose(velocity_line.points[:, 1], 0.08)
     np.testing.assert_allclose(velocity_line.point_data["velocity"][:, 1], observed.velocities[1].vertical_velocity)
-    assert len(meshio.read(folder / "discharge.vtu").points) == observed.discharge.time.size
+    # the discharge is a time series: CSV only, no (t, M) curve posing as geometry
+    assert not (folder / "discharge.vtu").exists()
+    assert len(pandas.read_csv(folder / "discharge.csv")) == observed.discharge.time.size
     from wcmps.vtk_io import read_pvd
     assert [t for t, _ in read_pvd(folder / "surface.pvd")] == [0.4, 0.5]
 
