@@ -55,6 +55,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from wcmps import __version__ as wcmps_version
 from wcmps.simulate import json_safe
 
 from . import ValidationError
@@ -668,7 +669,9 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
                    "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
                    "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,
                    "campaign_wall_seconds": time.perf_counter() - started, "executor": executor,
-                   "command": " ".join(sys.argv) if sys.argv else ""}
+                   "command": " ".join(sys.argv) if sys.argv else "",
+                   # the versions behind the numbers, for the report (None: not recorded)
+                   "wcmps_version": wcmps_version, "liggghts_version": reference.metadata.get("liggghts_version")}
         # a report.partial left by an earlier campaign that failed while writing it is ours to replace
         shutil.rmtree(staging, ignore_errors=True)
         scores = write_report_folder(staging, reference_observed, outcomes, context)
