@@ -3,7 +3,13 @@ base64), built only from the files of a report folder (``validation.campaign``):
 campaign.json, cases.csv, metrics.csv, convergence.csv and the observables under data/. Every
 number and curve shown is read back from those CSVs, so the report and its data cannot
 disagree. The report is a list of blocks (heading, paragraph, table, figure) rendered twice,
-as Markdown and as HTML.
+as Markdown and as HTML; tables are pandas DataFrames, rendered by pandas.
+
+Figures are meant for a paper's supplement as they are: every PNG has a PDF (vector) beside
+it; WC-MPS and DEM differ in colour and in line style (solid colour-blind-safe colours
+against black dashed); the surface panels share one height range; the text names no machine
+path (the reference by its path in the repository) and gives the versions of wcmps and of the
+LIGGGHTS that made the reference.
 """
 
 from __future__ import annotations
@@ -18,11 +24,20 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from . import observables as obs
 
 PERCENT = "{:.2f} %"
-DEM_STYLE = {"color": "k", "lw": 2.0, "label": "DEM (LIGGGHTS)"}
+# black dashed against solid colours: told apart in greyscale and by colour-blind readers
+# (drawn above the WC-MPS lines, so its dashes stay visible where the two coincide)
+DEM_STYLE = {"color": "k", "ls": "--", "lw": 1.8, "zorder": 3, "label": "DEM (LIGGGHTS)"}
+# Okabe & Ito's colour-blind-safe palette, tab:blue first (the single-case colour)
+WCMPS_COLOURS = ("tab:blue", "#E69F00", "#009E73", "#CC79A7", "#D55E00", "#56B4E9", "#F0E442")
+WCMPS_LINE = {"ls": "-", "lw": 1.5}
+TICK_SIZE = 8  # pt: readable at a panel's printed size
+REPOSITORY = Path(__file__).resolve().parents[1]
+NOT_RECORDED = "not recorded"
 
 
 @dataclass(frozen=True)
@@ -38,8 +53,13 @@ class Paragraph:
 
 @dataclass(frozen=True)
 class Table:
-    header: tuple[str, ...]
-    rows: list[tuple[str, ...]]
+    """A table of display strings (one column per header)."""
+
+    frame: pd.DataFrame
+
+    @classmethod
+    def of(cls, header: tuple[str, ...], rows: list[tuple]) -> "Table":
+        return cls(pd.DataFrame([[str(cell) for cell in row] for row in rows], columns=list(header)))
 
 
 @dataclass(frozen=True)
@@ -104,13 +124,37 @@ def _pyplot():
     return plt
 
 
-def _colours(count: int):
+def _colours(count: int) -> list[str]:
+    """``count`` colours of the colour-blind-safe cycle (repeating beyond its seven)."""
+    return [WCMPS_COLOURS[index % len(WCMPS_COLOURS)] for index in range(max(count, 1))]
+
+
+def _save(figure, path: Path):
+    """Write ``path`` (PNG, for the HTML) and the same figure as PDF beside it (vector, for
+    print); close the figure and return it (its axes stay readable, e.g. their limits)."""
     plt = _pyplot()
-    return [plt.cm.viridis(value) for value in np.linspace(0.0, 0.85, max(count, 1))]
+    figure.savefig(path, dpi=150, bbox_inches="tight")
+    figure.savefig(path.with_suffix(".pdf"), bbox_inches="tight")
+    plt.close(figure)
+    return figure
 
 
-def plot_surfaces(folder: Path, cases: list[dict], path: Path) -> None:
-    """h(x) of the reference and every complete case, one panel per time."""
+def shared_limits(curves: list[np.ndarray], margin: float = 0.05) -> tuple[float, float]:
+    """One axis range (low, high) holding every finite value of ``curves`` (arrays in the
+    plotted unit), widened by ``margin`` of the span on each side; (0, 1) if none is finite."""
+    finite = [values[np.isfinite(values)] for values in curves]
+    finite = [values for values in finite if values.size]
+    if not finite:
+        return 0.0, 1.0
+    low, high = min(float(v.min()) for v in finite), max(float(v.max()) for v in finite)
+    pad = margin * (high - low) if high > low else max(abs(high), 1.0) * margin
+    return low - pad, high + pad
+
+
+def plot_surfaces(folder: Path, cases: list[dict], path: Path):
+    """h(x) of the reference and every complete case, one panel per time, all panels on one
+    height range (each on its own would magnify a shallow crater into a deep V). Writes
+    ``path`` and its PDF; returns the (closed) matplotlib Figure."""
     plt = _pyplot()
     reference = obs.read_surfaces(folder / "data" / "reference")
     complete = _complete_cases(cases)
@@ -119,24 +163,33 @@ def plot_surfaces(folder: Path, cases: list[dict], path: Path) -> None:
     figure, axes = plt.subplots(rows, columns, figsize=(5.0 * columns, 3.4 * rows), squeeze=False)
     runs = {case["case"]: {round(s.time, 9): s for s in obs.read_surfaces(folder / "data" / case["case"])}
             for case in complete}
+    heights = []
     for axis, surface in zip(axes.flat, reference):
         axis.plot(surface.x * 1000, surface.height * 1000, **DEM_STYLE)
+        heights.append(surface.height * 1000)
         for colour, case in zip(_colours(len(complete)), complete):
             other = runs[case["case"]][round(surface.time, 9)]
-            axis.plot(other.x * 1000, other.height * 1000, color=colour, lw=1.3, label=f"WC-MPS {case['setting']}")
+            axis.plot(other.x * 1000, other.height * 1000, color=colour, **WCMPS_LINE,
+                      label=f"WC-MPS {case['setting']}")
+            heights.append(other.height * 1000)
         axis.set_title(f"t = {surface.time:g} s", fontsize=9)
         axis.set_xlabel("x (mm)")
         axis.set_ylabel("free surface h (mm)")
+        axis.tick_params(labelsize=TICK_SIZE)
+    limits = shared_limits(heights)
+    for axis in list(axes.flat)[:len(reference)]:
+        axis.set_ylim(*limits)
     for axis in list(axes.flat)[len(reference):]:
         axis.set_visible(False)
     axes.flat[0].legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    return _save(figure, path)
 
 
-def plot_velocities(folder: Path, cases: list[dict], path: Path) -> None:
-    """v(x) of the reference and every complete case, one panel per level."""
+def plot_velocities(folder: Path, cases: list[dict], path: Path):
+    """v(x) of the reference and every complete case, one panel per level (each its own
+    range: the speed differs several-fold between levels). Writes ``path`` and its PDF;
+    returns the Figure."""
     plt = _pyplot()
     reference = obs.read_velocities(folder / "data" / "reference")
     complete = _complete_cases(cases)
@@ -147,19 +200,21 @@ def plot_velocities(folder: Path, cases: list[dict], path: Path) -> None:
         axis.plot(profile.x * 1000, profile.vertical_velocity, **DEM_STYLE)
         for colour, case in zip(_colours(len(complete)), complete):
             other = runs[case["case"]][(round(profile.time, 9), round(profile.level, 9))]
-            axis.plot(other.x * 1000, other.vertical_velocity, color=colour, lw=1.3, label=f"WC-MPS {case['setting']}")
+            axis.plot(other.x * 1000, other.vertical_velocity, color=colour, **WCMPS_LINE,
+                      label=f"WC-MPS {case['setting']}")
         axis.set_title(f"z = {profile.level * 1000:g} mm (band +-{profile.band * 1000:g} mm), t = {profile.time:g} s",
                        fontsize=9)
         axis.set_xlabel("x (mm)")
         axis.set_ylabel("vertical velocity (m/s)")
+        axis.tick_params(labelsize=TICK_SIZE)
     axes.flat[0].legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    return _save(figure, path)
 
 
-def plot_discharge(folder: Path, cases: list[dict], path: Path) -> None:
-    """Mass out of the silo, M(0) - M(t), against time."""
+def plot_discharge(folder: Path, cases: list[dict], path: Path):
+    """Mass out of the silo, M(0) - M(t), against time. Writes ``path`` and its PDF; returns
+    the Figure."""
     plt = _pyplot()
     figure, axis = plt.subplots(figsize=(6.0, 4.0))
     reference = obs.read_discharge(folder / "data" / "reference")
@@ -167,19 +222,23 @@ def plot_discharge(folder: Path, cases: list[dict], path: Path) -> None:
     complete = _complete_cases(cases)
     for colour, case in zip(_colours(len(complete)), complete):
         run = obs.read_discharge(folder / "data" / case["case"])
-        axis.plot(run.time, run.mass_inside[0] - run.mass_inside, color=colour, lw=1.3,
+        axis.plot(run.time, run.mass_inside[0] - run.mass_inside, color=colour, **WCMPS_LINE,
                   label=f"WC-MPS {case['setting']}")
     axis.set_xlabel("t (s) after opening")
     axis.set_ylabel("discharged mass M(0) - M(t) (kg/m)")
+    axis.tick_params(labelsize=TICK_SIZE)
     axis.legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    return _save(figure, path)
 
 
-def plot_snapshots(folder: Path, case: dict, path: Path) -> None:
+def plot_snapshots(folder: Path, case: dict, path: Path):
     """Speed |v| where the bulk density is at least the surface threshold, with the free
-    surface, for both codes (the same coarse-grained representation) at the surface times."""
+    surface, for both codes (the same coarse-grained representation) at the surface times;
+    every panel has its x (mm) axis labelled, the first its height z (mm). Writes ``path``
+    and its PDF; returns the Figure."""
+    from matplotlib.ticker import MaxNLocator
+
     from dem_reference.coarse_grain import read_field_series
 
     plt = _pyplot()
@@ -199,24 +258,29 @@ def plot_snapshots(folder: Path, case: dict, path: Path) -> None:
     top = max(float(np.nanpercentile(v, 99)) if np.isfinite(v).any() else 0.0 for v in inside) or 1.0
     grid = panels[0][2]
     aspect = (grid.ny / grid.nx)
-    figure, axes = plt.subplots(1, len(panels), figsize=(1.6 * len(panels) + 1.2, 1.6 * aspect + 0.9), squeeze=False)
+    figure, axes = plt.subplots(1, len(panels), figsize=(1.9 * len(panels) + 1.4, 1.9 * aspect + 1.1), squeeze=False)
     for axis, (label, t, grid, speed, surface) in zip(axes.flat, panels):
         extent = [grid.x_low * 1000, (grid.x_low + grid.nx * grid.spacing) * 1000,
                   grid.y_low * 1000, (grid.y_low + grid.ny * grid.spacing) * 1000]
         image = axis.imshow(speed, origin="lower", extent=extent, vmin=0.0, vmax=top, cmap="magma")
         axis.plot(surface.x * 1000, surface.height * 1000, "c-", lw=0.8)
-        axis.set_title(f"{label}, t = {t:g} s", fontsize=7)
-        axis.tick_params(labelsize=6)
+        axis.set_title(f"{label}, t = {t:g} s", fontsize=TICK_SIZE)
+        axis.set_xlabel("x (mm)", fontsize=TICK_SIZE)
+        # three ticks on a panel under 2 inches wide, so the labels do not run together
+        axis.xaxis.set_major_locator(MaxNLocator(3))
+        axis.tick_params(labelsize=TICK_SIZE)
         if axis is not axes.flat[0]:
             axis.set_yticklabels([])
-    axes.flat[0].set_ylabel("y (mm)", fontsize=7)
-    figure.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label="speed (m/s)")
-    figure.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(figure)
+    axes.flat[0].set_ylabel("z (mm), above the bed", fontsize=TICK_SIZE)
+    bar = figure.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8)
+    bar.set_label("speed (m/s)", fontsize=TICK_SIZE)
+    bar.ax.tick_params(labelsize=TICK_SIZE)
+    return _save(figure, path)
 
 
-def plot_error_against_time(cases: list[dict], columns: list[str], path: Path) -> None:
-    """Mean NRMSE of each observable against wall time, one point per complete case."""
+def plot_error_against_time(cases: list[dict], columns: list[str], path: Path):
+    """Mean NRMSE of each observable against wall time, one point per complete case. Writes
+    ``path`` and its PDF; returns the Figure."""
     plt = _pyplot()
     figure, axis = plt.subplots(figsize=(6.0, 4.2))
     complete = sorted(_complete_cases(cases), key=lambda case: number(case["wall_seconds"]))
@@ -230,13 +294,30 @@ def plot_error_against_time(cases: list[dict], columns: list[str], path: Path) -
     axis.set_xscale("log")
     axis.set_xlabel("wall time (s)")
     axis.set_ylabel("NRMSE against DEM (%)")
+    axis.tick_params(labelsize=TICK_SIZE)
     axis.legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    return _save(figure, path)
 
 
 # ------------------------------------------------------------------ blocks
+
+
+def repository_path(path: str | Path) -> str:
+    """``path`` as the report names it: relative to the repository (or to the installed
+    packages' folder) when inside it, e.g. ``validation/cases/silo/reference``; otherwise
+    only its folder name, since a machine's absolute path means nothing to a reader."""
+    path = Path(path)
+    try:
+        return path.resolve().relative_to(REPOSITORY).as_posix()
+    except ValueError:
+        return f"{path.name} (a folder outside the repository)"
+
+
+def _versions(context: dict) -> str:
+    """The code versions behind the numbers (campaign.json's, "not recorded" if absent)."""
+    return (f"Versions: wcmps {context.get('wcmps_version') or NOT_RECORDED}; the reference's LIGGGHTS: "
+            f"{context.get('liggghts_version') or NOT_RECORDED}.")
 
 
 def _definitions(context: dict) -> str:
@@ -263,7 +344,7 @@ def _metrics_table(rows: list[dict]) -> Table:
         body.append((row["case"], row["observable"], "" if math.isnan(time_s) else f"{time_s:g}",
                      "" if math.isnan(level) else f"{level * 1000:g}", percent(row["nrmse"]), row["reading"],
                      row["points"]))
-    return Table(("case", "observable", "t (s)", "z (mm)", "NRMSE", "reading", "points"), body)
+    return Table.of(("case", "observable", "t (s)", "z (mm)", "NRMSE", "reading", "points"), body)
 
 
 def _cases_table(cases: list[dict], columns: list[str], context: dict) -> Table:
@@ -279,7 +360,7 @@ def _cases_table(cases: list[dict], columns: list[str], context: dict) -> Table:
     body.append(("DEM reference", f"LIGGGHTS, ranks {context.get('reference_ranks')}", "stored",
                  "" if wall is None else f"{wall:.1f}", "", "", "", "", "",
                  f"{context['reference_steady_rate_kg_per_s_per_m']:.4g}") + ("",) * len(columns))
-    return Table(header, body)
+    return Table.of(header, body)
 
 
 def blocks(folder: Path) -> list:
@@ -290,8 +371,9 @@ def blocks(folder: Path) -> list:
     complete = _complete_cases(cases)
     title = f"study: {context['study']} ({context['study_label']})" if context["study"] else "default case"
     content = [Heading(f"Silo discharge: WC-MPS against DEM, {title}", 1),
-               Paragraph(f"Reference: `{context['reference']}`. Executor: {context['executor']}; campaign wall time "
-                         f"{context['campaign_wall_seconds']:.1f} s."),
+               Paragraph(f"Reference: `{repository_path(context['reference'])}`. Executor: {context['executor']}; "
+                         f"campaign wall time {context['campaign_wall_seconds']:.1f} s."),
+               Paragraph(_versions(context)),
                Heading("Definitions"), Paragraph(_definitions(context))]
     if context.get("note"):
         content.append(Paragraph(context["note"]))
@@ -331,7 +413,7 @@ def blocks(folder: Path) -> list:
                               "that difference dominates. The row steady_rate_self_convergence is instead the "
                               "observed order of the WC-MPS steady rate itself (Richardson, three spacings that "
                               "cut the orifice equally wide): how fast the solution settles as l0 shrinks."),
-                    Table(("observable", "order p"), [(row["observable"].removeprefix("nrmse_"),
+                    Table.of(("observable", "order p"), [(row["observable"].removeprefix("nrmse_"),
                                                       _figure_number(row["order"], "{:.2f}")) for row in convergence])]
     return content
 
@@ -345,10 +427,10 @@ def _markdown(block) -> str:
     if isinstance(block, Paragraph):
         return block.text
     if isinstance(block, Table):
-        lines = ["| " + " | ".join(block.header) + " |", "|" + "---|" * len(block.header)]
-        lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in block.rows]
-        return "\n".join(lines)
-    return f"![{block.caption}]({block.file})\n\n*{block.caption}*"
+        # the cells are display strings already: no re-parsing of "0.10" as a number
+        return block.frame.to_markdown(index=False, tablefmt="github", disable_numparse=True)
+    vector = Path(block.file).with_suffix(".pdf").name
+    return f"![{block.caption}]({block.file})\n\n*{block.caption}* (vector: [{vector}]({vector}))"
 
 
 def _html(block, folder: Path) -> str:
@@ -357,24 +439,42 @@ def _html(block, folder: Path) -> str:
     if isinstance(block, Paragraph):
         return "<p>" + re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(block.text)) + "</p>"
     if isinstance(block, Table):
-        head = "".join(f"<th>{html.escape(cell)}</th>" for cell in block.header)
-        body = "".join("<tr>" + "".join(f"<td>{html.escape(str(cell))}</td>" for cell in row) + "</tr>"
-                       for row in block.rows)
-        return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+        return block.frame.to_html(index=False, border=0, escape=True)
     encoded = base64.b64encode((folder / block.file).read_bytes()).decode("ascii")
     return (f'<figure><img alt="{html.escape(block.caption)}" src="data:image/png;base64,{encoded}">'
             f"<figcaption>{html.escape(block.caption)}</figcaption></figure>")
 
 
-STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
-         "table{border-collapse:collapse;font-size:0.85em}td,th{border:1px solid #bbb;padding:2px 6px}"
-         "img{max-width:100%}")
+# a wide table scrolls inside its own box instead of widening the page past a 1280 px window
+STYLE = ("body{font-family:sans-serif;font-size:15px;max-width:1100px;margin:2em auto;padding:0 1em;"
+         "line-height:1.4}"
+         "table{display:block;max-width:100%;overflow-x:auto;border-collapse:collapse;font-size:13px}"
+         "td,th{border:1px solid #bbb;padding:2px 6px;vertical-align:top}th{text-align:left}"
+         "img{max-width:100%;height:auto}")
+
+
+def without_machine_paths(text: str, out: Path) -> str:
+    """``text`` with the repository's and the campaign folder's absolute paths made relative
+    (``validation/...``, ``OUT/cases/...``): a case's message may name its run folder."""
+    for prefix, short in ((out.resolve(), "OUT/"), (REPOSITORY, "")):
+        text = text.replace(f"{prefix}/", short)
+    return text
+
+
+def _portable(block, out: Path):
+    """A paragraph or table with :func:`without_machine_paths` applied to its text."""
+    if isinstance(block, Paragraph):
+        return Paragraph(without_machine_paths(block.text, out))
+    if isinstance(block, Table):
+        return Table(block.frame.map(lambda cell: without_machine_paths(cell, out)))
+    return block
 
 
 def render(folder: str | Path) -> None:
-    """Write the plots, report.html and, last, report.md into ``folder``."""
+    """Write the plots (PNG and PDF), report.html and, last, report.md into ``folder``
+    (a campaign's OUT/report.partial, renamed OUT/report once complete)."""
     folder = Path(folder)
-    content = blocks(folder)
+    content = [_portable(block, folder.parent) for block in blocks(folder)]
     body = "\n".join(_html(block, folder) for block in content)
     (folder / "report.html").write_text(f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>wcmps campaign"
                                         f"</title><style>{STYLE}</style></head><body>\n{body}\n</body></html>\n")

@@ -352,7 +352,9 @@ def test_a_resolution_study_report_gives_the_convergence_order(tmp_path):
         # against shifts of 1 to 4 mm; the others scale exactly
         assert order == pytest.approx(2.0, abs=0.01 if name == "nrmse_surface_mean" else 1e-9), name
     text = (tmp_path / "report" / "report.md").read_text()
-    assert "## Convergence in l0" in text and "| surface_mean | 2.00 |" in text
+    assert "## Convergence in l0" in text
+    order_table = next(t for t in markdown_tables(text) if t[0] == ["observable", "order p"])
+    assert ["surface_mean", "2.00"] in order_table
     assert "l0_1mm (l0 = 0.001) refused: the cfl bound" in text
     assert (tmp_path / "report" / "error_vs_time.png").is_file()
 

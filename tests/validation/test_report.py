@@ -1,0 +1,137 @@
+"""The campaign report as a paper's supplement needs it: vector figures beside the PNGs, one
+height range on every surface panel, WC-MPS and DEM apart by colour and line style, labelled
+snapshot axes, tables that fit the window, no machine path, the code versions. On a one-case
+campaign of the tiny silo against its own DEM-format reference (conftest.py)."""
+
+import json
+import re
+import shutil
+
+import matplotlib.colors
+import pytest
+
+import wcmps
+from validation import campaign, report
+
+from .conftest import END_TIME
+
+
+@pytest.fixture(scope="module")
+def one_case_report(tiny_scene, self_reference, tmp_path_factory):
+    """(report folder, campaign OUT folder) of a one-case campaign."""
+    out = tmp_path_factory.mktemp("report_campaign")
+    cases = [campaign.Case("same", str(tiny_scene), (), END_TIME, "cfl = 0.2")]
+    result = campaign.run_campaign(cases, self_reference, out, workers=1, threads=1, progress=False)
+    return result.report_dir, out
+
+
+def _cases(folder):
+    return report.read_table(folder / "cases.csv")
+
+
+def test_every_png_has_a_pdf_beside_it(one_case_report):
+    folder, _ = one_case_report
+    pngs = sorted(folder.glob("*.png"))
+    assert {p.name for p in pngs} >= {"surfaces.png", "velocity.png", "discharge.png", "snapshots.png"}
+    for png in pngs:
+        pdf = png.with_suffix(".pdf")
+        assert pdf.is_file() and pdf.read_bytes()[:5] == b"%PDF-", pdf.name
+    assert "(vector: [surfaces.pdf](surfaces.pdf))" in (folder / "report.md").read_text()
+
+
+def test_shared_limits_hold_every_curve_with_a_margin():
+    import numpy as np
+
+    low, high = report.shared_limits([np.array([0.0, 10.0]), np.array([5.0, np.nan, 30.0])])
+    assert (low, high) == pytest.approx((-1.5, 31.5))
+    assert report.shared_limits([np.array([np.nan])]) == (0.0, 1.0)
+
+
+def test_the_surface_panels_share_one_height_range(one_case_report, tmp_path):
+    folder, _ = one_case_report
+    figure = report.plot_surfaces(folder, _cases(folder), tmp_path / "surfaces.png")
+    panels = [axis for axis in figure.axes if axis.get_visible()]
+    assert len(panels) >= 2
+    limits = {axis.get_ylim() for axis in panels}
+    assert len(limits) == 1
+    (low, high), = limits
+    for axis in panels:
+        for line in axis.get_lines():
+            assert low <= min(line.get_ydata()) and max(line.get_ydata()) <= high
+    assert (tmp_path / "surfaces.pdf").is_file()
+
+
+def test_wcmps_and_dem_differ_in_colour_and_line_style(one_case_report, tmp_path):
+    folder, _ = one_case_report
+    for plot in (report.plot_surfaces, report.plot_velocities, report.plot_discharge):
+        figure = plot(folder, _cases(folder), tmp_path / "figure.png")
+        axis = figure.axes[0]
+        lines = {line.get_label(): line for line in axis.get_lines()}
+        dem, wcmps_line = lines["DEM (LIGGGHTS)"], lines["WC-MPS cfl = 0.2"]
+        assert dem.get_linestyle() == "--" and wcmps_line.get_linestyle() == "-"
+        assert matplotlib.colors.to_hex(dem.get_color()) == "#000000"
+        assert matplotlib.colors.to_hex(wcmps_line.get_color()) == matplotlib.colors.to_hex("tab:blue")
+        legend = [text.get_text() for text in axis.get_legend().get_texts()]
+        assert "DEM (LIGGGHTS)" in legend and "WC-MPS cfl = 0.2" in legend
+
+
+def test_the_snapshot_panels_have_labelled_axes_and_readable_ticks(one_case_report, tmp_path):
+    folder, _ = one_case_report
+    primary = report._primary_case(_cases(folder))
+    figure = report.plot_snapshots(folder, primary, tmp_path / "snapshots.png")
+    panels = [axis for axis in figure.axes if axis.get_title()]         # the colour bar has no title
+    assert len(panels) >= 2
+    assert all(axis.get_xlabel() == "x (mm)" for axis in panels)
+    assert panels[0].get_ylabel().startswith("z (mm)")
+    for axis in panels:
+        assert all(label.get_fontsize() >= 8 for label in axis.get_xticklabels())
+    assert (tmp_path / "snapshots.pdf").is_file()
+
+
+def test_the_html_tables_scroll_inside_the_page_instead_of_widening_it(one_case_report):
+    folder, _ = one_case_report
+    page = (folder / "report.html").read_text()
+    style = re.search(r"<style>(.*?)</style>", page, re.S).group(1)
+    table_rule = re.search(r"(?:^|\})table\{([^}]*)\}", style).group(1)
+    for rule in ("display:block", "max-width:100%", "overflow-x:auto"):
+        assert rule in table_rule
+    assert re.search(r"body\{[^}]*max-width:1100px", style)             # under 1280 px with margins
+    assert page.count("<table") == 2                                   # the run table and the metrics
+
+
+def test_the_report_names_no_machine_path(one_case_report):
+    folder, out = one_case_report
+    for name in ("report.md", "report.html"):
+        text = (folder / name).read_text()
+        for forbidden in ("/work", "/tmp", "/home", "/root", str(out), str(report.REPOSITORY)):
+            assert forbidden not in text, (name, forbidden)
+        # no absolute path at all: a "/" starting a word (HTML's "</" and "data:image/png" are no such)
+        assert not re.search(r"(?:^|[\s`'\"(>])/[\w.-]+/", text), name
+    reference_name = json.loads((folder / "campaign.json").read_text())["reference"].rsplit("/", 1)[-1]
+    assert f"Reference: `{reference_name} (a folder outside the repository)`" in (folder / "report.md").read_text()
+
+
+def test_paths_are_given_relative_to_the_repository_or_the_campaign_folder(tmp_path):
+    stored = campaign.DEFAULT_REFERENCE
+    assert report.repository_path(stored) == "validation/cases/silo/reference"
+    message = f"see {tmp_path}/cases/same/run.json and {report.REPOSITORY}/validation/cases/silo/scene.toml"
+    assert report.without_machine_paths(message, tmp_path) == \
+        "see OUT/cases/same/run.json and validation/cases/silo/scene.toml"
+
+
+def test_the_report_gives_the_versions_of_wcmps_and_liggghts(one_case_report, tmp_path):
+    folder, _ = one_case_report
+    context = json.loads((folder / "campaign.json").read_text())
+    assert context["wcmps_version"] == wcmps.__version__
+    text = (folder / "report.md").read_text()
+    # the tiny reference's run_metadata.json records no LIGGGHTS version
+    assert f"Versions: wcmps {wcmps.__version__}; the reference's LIGGGHTS: not recorded." in text
+    assert f"wcmps {wcmps.__version__}" in (folder / "report.html").read_text()
+    # a reference that records one (as the stored references do) shows it
+    copy = tmp_path / "report"
+    shutil.copytree(folder, copy)
+    version = json.loads((campaign.DEFAULT_REFERENCE / "run_metadata.json").read_text())["liggghts_version"]
+    assert version.startswith("LIGGGHTS (Version")
+    (copy / "campaign.json").write_text(json.dumps({**context, "liggghts_version": version}))
+    report.render(copy)
+    assert f"the reference's LIGGGHTS: {version}." in (copy / "report.md").read_text()
