@@ -109,6 +109,8 @@ def column_of(scene) -> tuple[float, float]:
 
 
 def plot(comparisons: list[Comparison], times, fronts, column_width, gravity, experiments, path: Path) -> None:
+    """The front Z(T) of the run against the experiment's points: ``path`` (PNG) and the same
+    figure as PDF beside it (vector, for print). times, fronts: (n,) s and m."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -127,12 +129,14 @@ def plot(comparisons: list[Comparison], times, fronts, column_width, gravity, ex
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+    fig.savefig(Path(path).with_suffix(".pdf"))
     plt.close(fig)
 
 
 def validate(scene, out_dir: Path, show_progress: bool = True) -> dict:
     """Run the dam-break ``scene``, extract the front from its VTK series, compare with the
-    experiment and write OUT/front.csv, OUT/front.png and OUT/summary.json. Returns the summary."""
+    experiment and write OUT/front.csv, OUT/front.png (and .pdf) and OUT/summary.json. Returns the
+    summary."""
     from wcmps.kernel import lattice_constants
     from wcmps.simulate import run_scene
 
@@ -185,5 +189,5 @@ def validate_dam_break_cli(args) -> int:
     for case, c in summary["comparisons"].items():
         print(f"  surge front vs Martin & Moyce {case}: mean relative error {100 * c['mean_relative_error']:.1f} % "
               f"over {c['points']} points (max {100 * (c['max_relative_error'] or 0):.1f} %)")
-    print(f"  results: {args.out}/summary.json, front.png, front.csv, vtk/particles.pvd")
+    print(f"  results: {args.out}/summary.json, front.png (.pdf), front.csv, vtk/particles.pvd")
     return 0

@@ -37,7 +37,7 @@ PARTIAL_SUFFIX = ".partial"
 KNOWN_ENTRIES = {
     "run": {MARKER, "run.json", "run.json.tmp", "discharge.csv", "scene.toml", "vtk", "checkpoint.pkl",
             "checkpoint.pkl.tmp", "observables",
-            "front.csv", "front.png", "summary.json"},  # `wcmps validate dam_break` adds its comparison
+            "front.csv", "front.png", "front.pdf", "summary.json"},  # `wcmps validate dam_break` adds its comparison
     "campaign": {MARKER, "cases", "report", "report.partial"},
 }
 
