@@ -11,7 +11,7 @@ remote worker's results are gathered into the same report.
 Output (OUT, default ``results/campaign``)::
 
     OUT/cases/<case>/            the wcmps run (vtk/, discharge.csv, run.json) + observables/
-    OUT/report/                  report.md, report.html (self-contained), *.png,
+    OUT/report/                  report.md, report.html (self-contained), *.png + *.pdf,
                                  metrics.csv (NRMSE per case, observable, time),
                                  cases.csv (run times and mean NRMSE per case),
                                  convergence.csv (resolution study), campaign.json,
