@@ -6,6 +6,12 @@ phi = 0), consistency K (--K), index n, exponential regularisation m. The profil
 middle half of the channel, in bins of one spacing across it, after the start-up transient
 (the slowest viscous mode decays in rho (2h)^2 / (pi^2 K) = 0.016 s for K = 10 Pa s^n).
 
+With ``periodic`` the channel has no ends (geometry.periodic, a period of 12 spacings): the
+infinite channel the analytic profile describes. The open channel's middle is not quite that:
+its plug is one rigid body 200 mm long whose speed the end regions share (measured at l0 = 2 mm,
+n = 1: plug speed 0.110 m/s open, 0.0975 m/s periodic, 0.1125 analytic; RMS error 3.4 % open
+against 8.9 % periodic, and 3.1 % periodic at l0 = 1 mm: the periodic error converges).
+
 Analytic (G = rho g_x, plug half-width y0 = tau_y / G, r = |y - h|):
     u(r) = n/(n+1) (G/K)^(1/n) [(h - y0)^((n+1)/n) - (r - y0)^((n+1)/n)]   for y0 <= r <= h,
     u(r) = u(y0)                                                             in the plug.
@@ -26,16 +32,24 @@ from wcmps import geometry, scene as scene_module, solver
 RHO, GX, H, TAU_Y, LENGTH = 1000.0, 10.0, 0.02, 50.0, 0.2
 
 
-def channel_scene(n: float, m: float, K: float, l0: float, end_time: float):
+PERIODIC_COLUMNS = 12  # the period in spacings: the fewest that 3 (re + skin) = 10.2 l0 allows, rounded up
+
+
+def channel_scene(n: float, m: float, K: float, l0: float, end_time: float, periodic: bool = False):
+    """The channel, open at both ends and LENGTH long, or (periodic) an infinite channel of
+    period PERIODIC_COLUMNS l0 (geometry.periodic): the flow the analytic profile is for, with no
+    ends (8x fewer particles at l0 = 2 mm)."""
+    length = PERIODIC_COLUMNS * l0 if periodic else LENGTH
     return scene_module.loads(f"""
 [scene]
 name = "hb_channel"
 [geometry]
-width = {LENGTH}
+width = {length}
 height = {2 * H}
 walls = ["bottom", "top"]
+periodic = {str(periodic).lower()}
 [[block]]
-x = [0.0, {LENGTH}]
+x = [0.0, {length}]
 y = [0.0, {2 * H}]
 [material]
 density = {RHO}
@@ -64,10 +78,13 @@ def analytic(r: np.ndarray, n: float, K: float) -> np.ndarray:
     return scale * ((H - y0) ** e - np.clip(r - y0, 0.0, None) ** e)
 
 
-def measure(n: float = 1.0, m: float = 1000.0, K: float = 10.0, l0: float = 0.002, end_time: float = 0.15) -> dict:
-    """Run the channel and compare the binned profile (middle half of the length) with the
-    analytic one. Returns the figures and the profile (SI units)."""
-    scene = channel_scene(n, m, K, l0, end_time)
+def measure(n: float = 1.0, m: float = 1000.0, K: float = 10.0, l0: float = 0.002, end_time: float = 0.15,
+            periodic: bool = False) -> dict:
+    """Run the channel and compare the binned profile (middle half of the length, or all of a
+    periodic channel) with the analytic one. Returns the figures and the profile (SI units);
+    ``largest_spread_in_bin_over_u_max``: the largest standard deviation of u within one bin,
+    relative to u_max (a periodic channel is invariant along x, so it is round-off there)."""
+    scene = channel_scene(n, m, K, l0, end_time, periodic)
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
@@ -78,10 +95,12 @@ def measure(n: float = 1.0, m: float = 1000.0, K: float = 10.0, l0: float = 0.00
     p = state.particles
     x, y = p.position[p.first_fluid:, 0], p.position[p.first_fluid:, 1]
     u = p.velocity[p.first_fluid:, 0]
-    middle = np.abs(x - LENGTH / 2) < LENGTH / 4
+    middle = np.ones(x.size, dtype=bool) if periodic else np.abs(x - LENGTH / 2) < LENGTH / 4
     edges = np.arange(0.0, 2 * H + 1e-12, l0)
     centres = 0.5 * (edges[:-1] + edges[1:])
-    simulated = np.array([u[middle & (y >= a) & (y < b)].mean() for a, b in zip(edges[:-1], edges[1:])])
+    in_bins = [middle & (y >= a) & (y < b) for a, b in zip(edges[:-1], edges[1:])]
+    simulated = np.array([u[in_bin].mean() for in_bin in in_bins])
+    spread = max(float(u[in_bin].std()) for in_bin in in_bins)
     exact = analytic(np.abs(centres - H), n, K)
     u_max = float(analytic(np.zeros(1), n, K)[0])
     y0 = TAU_Y / (RHO * GX)
@@ -91,6 +110,7 @@ def measure(n: float = 1.0, m: float = 1000.0, K: float = 10.0, l0: float = 0.00
         "plug_half_width_m": y0, "u_max_m_per_s": u_max,
         "rms_error_over_u_max": float(np.sqrt(np.mean((simulated - exact) ** 2)) / u_max),
         "max_error_over_u_max": float(np.abs(simulated - exact).max() / u_max),
+        "largest_spread_in_bin_over_u_max": spread / u_max,
         "mean_shear_rate_in_plug_per_s": float(np.abs(np.gradient(simulated, centres))[plug].mean()),
         "shear_rate_at_wall_analytic_per_s": ((RHO * GX * H - TAU_Y) / K) ** (1 / n),
         "wall_collisions": state.wall_collisions,

@@ -113,7 +113,7 @@ def cross_walls(before: np.ndarray, position: np.ndarray, velocity: np.ndarray,
 
 from numba import njit, prange  # noqa: E402
 
-from .kernel import weight  # noqa: E402
+from .kernel import pair_dx, weight  # noqa: E402
 
 NO_SLIP, FREE_SLIP, COULOMB = 0, 1, 2
 CONDITION_CODES = {"no_slip": NO_SLIP, "free_slip": FREE_SLIP, "coulomb": COULOMB}
@@ -183,7 +183,7 @@ def wall_coupling_sum(l0: float, re: float, rows: int) -> float:
 
 
 @njit(inline="always", cache=True)
-def _wall_sums(position, pressure, is_fluid, wall_frame, beta_max, offsets, neighbours, re, i):
+def _wall_sums(position, pressure, is_fluid, wall_frame, beta_max, offsets, neighbours, re, i, period=0.0):
     """The Coulomb-wall sums of fluid particle i (see ``coulomb_stick``): for the bed (tangent x)
     and the side walls (tangent y), the no-slip drag sums sum_j beta_ij W_ij / 2, the weight sums
     sum_j W_ij, the friction sums sum_j tan(delta_j) W_ij, and the material pressure at each face
@@ -205,7 +205,7 @@ def _wall_sums(position, pressure, is_fluid, wall_frame, beta_max, offsets, neig
     front_side = 0.0
     for k in range(offsets[i], offsets[i + 1]):
         j = neighbours[k]
-        dx = position[j, 0] - position[i, 0]
+        dx = pair_dx(position, i, j, period)
         dy = position[j, 1] - position[i, 1]
         w = weight(np.sqrt(dx * dx + dy * dy), re)
         if w <= 0.0:
@@ -253,7 +253,7 @@ def _near_wall(is_fluid, offsets, neighbours, i):
 
 @njit(parallel=True, cache=True)
 def coulomb_stick(position, velocity, viscosity, pressure, is_fluid, wall_frame, beta_max, offsets, neighbours,
-                  re, scale, area_norm, start, stop, stick):
+                  re, scale, area_norm, start, stop, stick, period=0.0):
     """Coulomb wall friction as a cap on the no-slip wall traction, per fluid particle and
     velocity component (fills stick (N, 2) for start <= i < stop; 1 elsewhere is the caller's).
 
@@ -284,7 +284,7 @@ def coulomb_stick(position, velocity, viscosity, pressure, is_fluid, wall_frame,
         if not _near_wall(is_fluid, offsets, neighbours, i):
             continue
         drag_x, drag_y, weight_x, weight_y, friction_x, friction_y, pressure_bed, pressure_side = _wall_sums(
-            position, pressure, is_fluid, wall_frame, beta_max, offsets, neighbours, re, i)
+            position, pressure, is_fluid, wall_frame, beta_max, offsets, neighbours, re, i, period)
         drag_bed = scale * viscosity[i] * drag_x
         drag_side = scale * viscosity[i] * drag_y
         stick[i, 0] = _stick(drag_bed, velocity[i, 0], weight_x, friction_x, pressure_bed * weight_x * area_norm)
@@ -293,7 +293,7 @@ def coulomb_stick(position, velocity, viscosity, pressure, is_fluid, wall_frame,
 
 @njit(parallel=True, cache=True)
 def coulomb_split_step(position, velocity, pressure, is_fluid, wall_frame, offsets, neighbours, re, area_norm,
-                       rho0, dt, start, stop):
+                       rho0, dt, start, stop, period=0.0):
     """Coulomb wall friction as a split step (numerics.wall_friction = "split_step"): the solve
     treats Coulomb walls as free slip, then each fluid particle near one loses, per tangential
     component t, dt F_i,t / rho0 of its speed, F_i,t = tan(delta_w) P_face,i a_i,t (N/m^3, the
@@ -305,7 +305,7 @@ def coulomb_split_step(position, velocity, pressure, is_fluid, wall_frame, offse
         if not _near_wall(is_fluid, offsets, neighbours, i):
             continue
         drag_x, drag_y, weight_x, weight_y, friction_x, friction_y, pressure_bed, pressure_side = _wall_sums(
-            position, pressure, is_fluid, wall_frame, 1.0, offsets, neighbours, re, i)  # drag sums unused here
+            position, pressure, is_fluid, wall_frame, 1.0, offsets, neighbours, re, i, period)  # drag sums unused here
         if weight_x > 0.0:
             cap = friction_x * pressure_bed * area_norm  # (sum tan W / sum W) * P * (sum W) * area_norm
             _coulomb_component(position, velocity, i, 0, dt * cap / rho0, dt)

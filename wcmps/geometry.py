@@ -77,7 +77,9 @@ def _boundary_candidates(scene: Scene, rows: int) -> np.ndarray:
     l0 = scene.numerics.l0
     thick = rows * l0
     top = g.height + (thick if "top" in g.walls else 0.0)
-    xs = _lattice(-thick, g.width + thick, l0)
+    # A periodic scene's bed and lid span exactly one period: no corner columns, and the rows
+    # continue across the seam through the nearest-image pairs.
+    xs = _lattice(0.0, g.width, l0) if g.periodic else _lattice(-thick, g.width + thick, l0)
     ys = _lattice(-thick, top, l0)
     grid_x, grid_y = np.meshgrid(xs, ys)
     return np.column_stack([grid_x.ravel(), grid_y.ravel()])

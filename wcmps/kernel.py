@@ -49,3 +49,19 @@ def lattice_constants(l0: float, re: float, dimension: int = 2) -> LatticeConsta
     w = (1.0 - r / re) ** 3
     n0 = float(w.sum())
     return LatticeConstants(n0=n0, laplacian_lambda=float((r**2 * w).sum() / n0), neighbours=int(r.size))
+
+
+@njit(inline="always", cache=True)
+def pair_dx(position, i, j, period):
+    """x_j - x_i (m) for the pair (i, j), the nearest periodic image when ``period`` > 0.
+
+    A scene with ``geometry.periodic`` is periodic in x with period = its width (m); 0 means no
+    periodicity (then this is the plain difference). The minimum image is exact because a
+    pair is only ever formed within re + skin, less than half the period (scene check)."""
+    dx = position[j, 0] - position[i, 0]
+    if period > 0.0:
+        if dx > 0.5 * period:
+            dx -= period
+        elif dx < -0.5 * period:
+            dx += period
+    return dx

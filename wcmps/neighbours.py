@@ -9,10 +9,13 @@ list until particles have moved by half the skin (a Verlet list), recomputing di
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
+
+from .kernel import pair_dx
 
 MAX_CELLS = 50_000_000  # a larger grid means particles flew far away: refuse rather than swap
 
@@ -34,15 +37,15 @@ class NeighbourList:
 
 
 @njit(cache=True)
-def _bucket(position, origin_x, origin_y, cell_size, cells_x, cells_y):
-    """Counting sort of particles into cells. Returns (cell_start (ncell+1,), order (N,))."""
+def _bucket(position, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y, period):
+    """Counting sort of particles into cells of cell_x by cell_y (m). Returns (cell_start
+    (ncell+1,), order (N,)). period > 0: x is taken modulo the period (origin_x = 0)."""
     n = position.shape[0]
     cell_of = np.empty(n, dtype=np.int64)
     counts = np.zeros(cells_x * cells_y + 1, dtype=np.int64)
     for i in range(n):
-        cx = int((position[i, 0] - origin_x) / cell_size)
-        cy = int((position[i, 1] - origin_y) / cell_size)
-        cx = min(max(cx, 0), cells_x - 1)
+        cx = _cell_x(position[i, 0], origin_x, cell_x, cells_x, period)
+        cy = int((position[i, 1] - origin_y) / cell_y)
         cy = min(max(cy, 0), cells_y - 1)
         c = cy * cells_x + cx
         cell_of[i] = c
@@ -59,27 +62,40 @@ def _bucket(position, origin_x, origin_y, cell_size, cells_x, cells_y):
     return cell_start, order
 
 
+@njit(inline="always", cache=True)
+def _cell_x(x, origin_x, cell_x, cells_x, period):
+    """Column of the cell holding x: clamped to the grid, or wrapped when period > 0."""
+    if period > 0.0:
+        return int(math.floor((x % period) / cell_x)) % cells_x
+    return min(max(int((x - origin_x) / cell_x), 0), cells_x - 1)
+
+
 @njit(parallel=True, cache=True)
-def _scan(position, radius, origin_x, origin_y, cell_size, cells_x, cells_y, cell_start, order,
-          offsets, neighbours, count_only):
-    """Visit the 3 x 3 cells around each particle; count (count_only) or write its neighbours."""
+def _scan(position, radius, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y, cell_start, order,
+          offsets, neighbours, count_only, period):
+    """Visit the 3 x 3 cells around each particle; count (count_only) or write its neighbours.
+    period > 0: the columns wrap around and distances use the nearest image (kernel.pair_dx)."""
     n = position.shape[0]
     radius2 = radius * radius
     for i in prange(n):
-        xi = position[i, 0]
         yi = position[i, 1]
-        cx = min(max(int((xi - origin_x) / cell_size), 0), cells_x - 1)
-        cy = min(max(int((yi - origin_y) / cell_size), 0), cells_y - 1)
+        cx = _cell_x(position[i, 0], origin_x, cell_x, cells_x, period)
+        cy = min(max(int((yi - origin_y) / cell_y), 0), cells_y - 1)
         found = 0
         write = offsets[i]
         for gy in range(max(cy - 1, 0), min(cy + 2, cells_y)):
-            for gx in range(max(cx - 1, 0), min(cx + 2, cells_x)):
+            for step_x in range(-1, 2):
+                gx = cx + step_x
+                if period > 0.0:
+                    gx %= cells_x
+                elif gx < 0 or gx >= cells_x:
+                    continue
                 c = gy * cells_x + gx
                 for k in range(cell_start[c], cell_start[c + 1]):
                     j = order[k]
                     if j == i:
                         continue
-                    dx = position[j, 0] - xi
+                    dx = pair_dx(position, i, j, period)
                     dy = position[j, 1] - yi
                     if dx * dx + dy * dy < radius2:
                         if count_only:
@@ -91,28 +107,37 @@ def _scan(position, radius, origin_x, origin_y, cell_size, cells_x, cells_y, cel
             offsets[i + 1] = found
 
 
-def build(position: np.ndarray, radius: float) -> NeighbourList:
-    """All pairs closer than ``radius`` (m) among ``position`` (N, 2)."""
+def build(position: np.ndarray, radius: float, period: float = 0.0) -> NeighbourList:
+    """All pairs closer than ``radius`` (m) among ``position`` (N, 2); with ``period`` > 0 (m) the
+    domain is periodic in x and pairs are found across the seam (at least three cells of the
+    radius must fit in the period, so that no pair is listed twice)."""
     n = position.shape[0]
     if n == 0:
         return NeighbourList(np.zeros(1, np.int64), np.zeros(0, np.int32), radius, position.copy())
     low = position.min(axis=0)
     high = position.max(axis=0)
-    cell_size = radius * (1.0 + 1e-9)
-    cells_x = int((high[0] - low[0]) / cell_size) + 1
-    cells_y = int((high[1] - low[1]) / cell_size) + 1
+    cell_y = radius * (1.0 + 1e-9)
+    if period > 0.0:
+        cells_x = int(period / radius + 1e-9)  # cells of at least the radius, up to round-off
+        if cells_x < 3:
+            raise ValueError(f"period {period:g} m holds fewer than 3 cells of the search radius {radius:g} m")
+        cell_x, origin_x = period / cells_x, 0.0
+    else:
+        cells_x = int((high[0] - low[0]) / cell_y) + 1
+        cell_x, origin_x = cell_y, low[0]
+    cells_y = int((high[1] - low[1]) / cell_y) + 1
     if cells_x * cells_y > MAX_CELLS:
         raise MemoryError(f"neighbour grid of {cells_x} x {cells_y} cells: particles spread over "
                           f"{high[0] - low[0]:.3g} x {high[1] - low[1]:.3g} m")
-    cell_start, order = _bucket(position, low[0], low[1], cell_size, cells_x, cells_y)
+    cell_start, order = _bucket(position, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, period)
     offsets = np.zeros(n + 1, dtype=np.int64)
     dummy = np.zeros(0, dtype=np.int32)
-    _scan(position, radius, low[0], low[1], cell_size, cells_x, cells_y, cell_start, order,
-          offsets, dummy, True)
+    _scan(position, radius, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, cell_start, order,
+          offsets, dummy, True, period)
     np.cumsum(offsets, out=offsets)
     neighbours = np.empty(offsets[-1], dtype=np.int32)
-    _scan(position, radius, low[0], low[1], cell_size, cells_x, cells_y, cell_start, order,
-          offsets, neighbours, False)
+    _scan(position, radius, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, cell_start, order,
+          offsets, neighbours, False, period)
     return NeighbourList(offsets, neighbours, radius, position.copy())
 
 

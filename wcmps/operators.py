@@ -7,6 +7,8 @@ Common arguments:
     re: kernel radius, m;  n0: reference number density;  dimension: d (2 here)
     start, stop: the operator is evaluated for particles start <= i < stop only (the solver
         keeps boundary particles first and fluid particles last, so "fluid" is a range)
+    period: the x period of a periodic scene (m; pairs use the nearest image, ``kernel.pair_dx``),
+        0 (the default) for none
 Each loop writes only row i of its output, so iterations are independent.
 """
 
@@ -17,7 +19,7 @@ import math
 from numba import njit, prange
 
 from .boundaries import no_slip_factor, wall_factors  # noqa: F401  (no_slip_factor: re-exported)
-from .kernel import weight
+from .kernel import pair_dx, weight
 
 
 @njit(inline="always", cache=True)
@@ -38,7 +40,7 @@ def pair_mean_viscosity(mu_i, mu_j, arithmetic):
 
 
 @njit(parallel=True, cache=True)
-def number_density(position, kind, offsets, neighbours, re, start, stop, out):
+def number_density(position, kind, offsets, neighbours, re, start, stop, out, period=0.0):
     """Eq. 2: n_i = sum_{j != i} W(r_ij, re). out: (N,), filled for start <= i < stop except
     ghosts (kind 2): their pressure is extrapolated from walls, so their density is never used."""
     for i in prange(start, stop):
@@ -47,21 +49,21 @@ def number_density(position, kind, offsets, neighbours, re, start, stop, out):
         total = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
+            dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
             total += weight(math.sqrt(dx * dx + dy * dy), re)
         out[i] = total
 
 
 @njit(parallel=True, cache=True)
-def gradient(position, phi, offsets, neighbours, re, n0, dimension, start, stop, out):
+def gradient(position, phi, offsets, neighbours, re, n0, dimension, start, stop, out, period=0.0):
     """Eq. 5: <grad phi>_i = d/n0 sum_j (phi_j - phi_i) r_ij / |r_ij|^2 W_ij. out: (N, 2)."""
     for i in prange(start, stop):
         gx = 0.0
         gy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
+            dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
             r2 = dx * dx + dy * dy
             w = weight(math.sqrt(r2), re)
@@ -74,7 +76,7 @@ def gradient(position, phi, offsets, neighbours, re, n0, dimension, start, stop,
 
 
 @njit(parallel=True, cache=True)
-def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension, start, stop, out):
+def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension, start, stop, out, period=0.0):
     """Eq. 5 with the minimum-pressure variant of Koshizuka & Oka (1996):
 
         <grad p>_i = d/n0 sum_j (p_j - p_min,i) r_ij / |r_ij|^2 W_ij,
@@ -94,7 +96,7 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
         ey = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
+            dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
             r2 = dx * dx + dy * dy
             w = weight(math.sqrt(r2), re)
@@ -112,13 +114,13 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
 
 
 @njit(parallel=True, cache=True)
-def divergence(position, vector, offsets, neighbours, re, n0, dimension, start, stop, out):
+def divergence(position, vector, offsets, neighbours, re, n0, dimension, start, stop, out, period=0.0):
     """Eq. 6: <div u>_i = d/n0 sum_j (u_j - u_i).r_ij / |r_ij|^2 W_ij. vector: (N, 2); out: (N,)."""
     for i in prange(start, stop):
         total = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
+            dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
             r2 = dx * dx + dy * dy
             w = weight(math.sqrt(r2), re)
@@ -128,14 +130,14 @@ def divergence(position, vector, offsets, neighbours, re, n0, dimension, start, 
 
 
 @njit(parallel=True, cache=True)
-def laplacian(position, phi, offsets, neighbours, re, n0, laplacian_lambda, dimension, start, stop, out):
+def laplacian(position, phi, offsets, neighbours, re, n0, laplacian_lambda, dimension, start, stop, out, period=0.0):
     """Eq. 7: <lap phi>_i = 2d/(lambda n0) sum_j (phi_j - phi_i) W_ij, lambda from Eq. 8. out: (N,)."""
     scale = 2.0 * dimension / (laplacian_lambda * n0)
     for i in prange(start, stop):
         total = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
+            dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
             total += (phi[j] - phi[i]) * weight(math.sqrt(dx * dx + dy * dy), re)
         out[i] = scale * total
@@ -143,7 +145,7 @@ def laplacian(position, phi, offsets, neighbours, re, n0, laplacian_lambda, dime
 
 @njit(parallel=True, cache=True)
 def strain_rate(position, velocity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, n0, dimension,
-                start, stop, tensor, magnitude):
+                start, stop, tensor, magnitude, period=0.0):
     """Eq. 15 strain-rate tensor and its magnitude ||E|| = sqrt(E:E/2) (Eq. 11).
 
     tensor: (N, 3) with columns E_xx, E_yy, E_xy (1/s); magnitude: (N,) (1/s).
@@ -157,7 +159,7 @@ def strain_rate(position, velocity, is_fluid, wall_frame, stick, beta_max, offse
         exy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
+            dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
             r2 = dx * dx + dy * dy
             w = weight(math.sqrt(r2), re)
@@ -183,7 +185,7 @@ def strain_rate(position, velocity, is_fluid, wall_frame, stick, beta_max, offse
 
 
 @njit(parallel=True, cache=True)
-def mech_pressure(position, pressure, offsets, neighbours, re, start, stop, out):
+def mech_pressure(position, pressure, offsets, neighbours, re, start, stop, out, period=0.0):
     """Eq. 16 smoothed mechanical pressure p_mech,i = sum_j p_j W_ij / sum_j W_ij, clipped at 0
     (tension gives no yield strength). Pa; out: (N,). A particle without neighbours keeps p_i."""
     for i in prange(start, stop):
@@ -191,7 +193,7 @@ def mech_pressure(position, pressure, offsets, neighbours, re, start, stop, out)
         total = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
+            dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
             w = weight(math.sqrt(dx * dx + dy * dy), re)
             weighted += pressure[j] * w
@@ -202,7 +204,7 @@ def mech_pressure(position, pressure, offsets, neighbours, re, start, stop, out)
 
 @njit(parallel=True, cache=True)
 def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, n0,
-                  laplacian_lambda, dimension, start, stop, arithmetic, out):
+                  laplacian_lambda, dimension, start, stop, arithmetic, out, period=0.0):
     """Eqs. 17-18: <div tau>_i = 4d/(lambda n0) sum_j mu_i mu_j/(mu_i + mu_j) (u_j - u_i) W_ij.
 
     Force per volume, N/m^3; out: (N, 2). For a boundary neighbour j (no slip) the pair
@@ -220,7 +222,7 @@ def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, stick, be
         fy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
+            dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
             w = weight(math.sqrt(dx * dx + dy * dy), re)
             if w > 0.0:

@@ -39,6 +39,9 @@ GEOMETRY_SCHEMA = {
     "height": Key("float", low=0.0, low_open=True, unit="m", doc="inner height of the container"),
     "walls": Key("str_list", default=["left", "right", "bottom"], choices=WALL_SIDES,
                  doc="solid sides; an open top lets material rise freely"),
+    "periodic": Key("bool", default=False,
+                    doc="periodic in x with period = width (a chute or an infinite layer): no left or "
+                        "right wall; material leaving at one end enters at the other"),
 }
 
 ORIFICE_SCHEMA = {
@@ -187,6 +190,7 @@ class Geometry:
     orifice: Orifice | None
     wall_conditions: Mapping[str, WallCondition] = field(default_factory=lambda: MappingProxyType({}))  # side -> condition
     front_back: FrontBackWalls | None = None  # None: a plain 2-D slice, no front/back friction
+    periodic: bool = False  # periodic in x with period = width (geometry.periodic)
 
     def condition(self, side: str) -> WallCondition:
         """The condition of a solid side (no_slip unless the scene says otherwise)."""
@@ -407,7 +411,8 @@ def _geometry(table: Any, numerics: dict[str, Any]) -> Geometry:
         front_back = FrontBackWalls(**check_table("geometry.front_back_walls", table["front_back_walls"],
                                                   FRONT_BACK_SCHEMA))
     return Geometry(width=width, height=height, walls=values["walls"], orifice=orifice,
-                    wall_conditions=MappingProxyType(conditions), front_back=front_back)
+                    wall_conditions=MappingProxyType(conditions), front_back=front_back,
+                    periodic=values["periodic"])
 
 
 def _wall_conditions(table: Any, walls: tuple[str, ...]) -> dict[str, WallCondition]:
@@ -498,13 +503,29 @@ def _check_container(geometry: Geometry, numerics: Numerics) -> None:
         raise SceneError(f"geometry.walls = {list(geometry.walls)} leaves the bottom open, and numerics.gravity "
                          f"= {list(numerics.gravity)} pulls the material out through it: add \"bottom\"")
     l0 = numerics.l0
+    if geometry.periodic:
+        _check_periodic(geometry, numerics)
     for side, key, length in (("right", "width", geometry.width), ("top", "height", geometry.height)):
         count = length / l0
-        if side in geometry.walls and abs(count - round(count)) > 1e-6 * max(1.0, count):
+        on_lattice = side in geometry.walls or (side == "right" and geometry.periodic)
+        if on_lattice and abs(count - round(count)) > 1e-6 * max(1.0, count):
             low, high = math.floor(count) * l0, math.ceil(count) * l0
             raise SceneError(f"geometry.{key} = {length:g} m is {count:.4g} spacings of numerics.l0 = {l0:g} m; "
                              f"with a {side} wall it must be a whole number of them (e.g. {low:.6g} or "
                              f"{high:.6g} m)")
+
+
+def _check_periodic(geometry: Geometry, numerics: Numerics) -> None:
+    """A periodic scene has no side walls, and its period (the width) must hold three cells of
+    the neighbour search radius re + skin, so a pair is never found through both images."""
+    sides = [side for side in ("left", "right") if side in geometry.walls]
+    if sides:
+        raise SceneError(f"geometry.periodic = true joins x = 0 to x = width, so geometry.walls cannot have "
+                         f"{' or '.join(sides)}: remove {sides} from geometry.walls")
+    search = numerics.re + numerics.neighbour_skin * numerics.l0
+    if geometry.width < 3.0 * search:
+        raise SceneError(f"geometry.width = {geometry.width:g} m is too short a period: with geometry.periodic it "
+                         f"must be at least 3 (re + skin) = {3.0 * search:g} m")
 
 
 def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, ...]) -> Numerics:

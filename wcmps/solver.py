@@ -68,6 +68,7 @@ class Constants:
     wall_friction_split: bool = False  # numerics.wall_friction = "split_step"
     wall_friction_sweeps: int = 1  # numerics.wall_friction_sweeps
     wall_friction_tolerance: float = 1e-3  # numerics.wall_friction_tolerance
+    period: float = 0.0  # m, the x period of a geometry.periodic scene (its width); 0 = not periodic
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -96,6 +97,7 @@ class Constants:
             pair_viscosity=num.pair_viscosity, wall_friction_sweeps=num.wall_friction_sweeps,
             wall_friction_split=num.wall_friction == "split_step",
             wall_friction_tolerance=num.wall_friction_tolerance,
+            period=scene.geometry.width if scene.geometry.periodic else 0.0,
         )
 
     @property
@@ -222,13 +224,25 @@ def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float |
         speed = max_speed(p) if speed is None else speed
         if moved + 1.5 * dt_hint * speed < 0.5 * c.skin:
             return nl
-    nl = neighbours.build(p.position, c.re + c.skin)
+    if c.period > 0.0:
+        wrap_periodic(p, c.period)
+    nl = neighbours.build(p.position, c.re + c.skin, c.period)
     state.neighbour_list = nl
     state.neighbour_builds += 1
     state.neighbour_entries_built += int(nl.offsets[-1])
     state.neighbour_rows_built += p.count
     state.displacement_since_build = 0.0
     return nl
+
+
+def wrap_periodic(p: Particles, period: float) -> None:
+    """Put the fluid particles of a periodic scene back into 0 <= x < period (m). Done when the
+    Verlet list is rebuilt, so that the displacements since the last build stay continuous;
+    in between, a particle may stand up to skin/2 beyond the seam, which the nearest-image pair
+    distances (``kernel.pair_dx``) do not mind."""
+    x = p.position[p.first_fluid:, 0]
+    np.mod(x, period, out=x)
+    x[x >= period] -= period  # np.mod of a tiny negative x can round to the period itself
 
 
 def check_neighbour_list(state: State, c: Constants) -> None:
@@ -269,7 +283,7 @@ def wall_stick(state: State, c: Constants, nl: neighbours.NeighbourList, is_flui
         boundaries.coulomb_stick(p.position, p.velocity if velocity is None else velocity, p.viscosity, p.pressure,
                                  is_fluid, p.wall_frame,
                                  c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.viscous_scale,
-                                 c.wall_area_norm, p.first_fluid, p.count, stick)
+                                 c.wall_area_norm, p.first_fluid, p.count, stick, c.period)
     return stick
 
 
@@ -284,12 +298,12 @@ def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, w
     if with_strain_rate or c.needs_strain_rate:
         operators.strain_rate(p.position, p.velocity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
                               nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, start, stop, p.strain_tensor,
-                              p.strain_rate)
+                              p.strain_rate, c.period)
         if c.deviatoric_strain_rate:
             operators.deviatoric_magnitude(p.strain_tensor, start, stop, p.strain_rate)
     mech = np.zeros(p.count)
     if c.needs_mech_pressure or c.front_back_coefficient > 0:
-        operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, start, stop, mech)
+        operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, start, stop, mech, c.period)
     c.viscosity(p.strain_rate[start:], mech[start:], p.viscosity[start:])
     return mech
 
@@ -315,7 +329,7 @@ def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourL
         solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
                                            stick, c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re,
                                            c.viscous_scale, dt / c.rho0, p.first_fluid, c.implicit_tolerance,
-                                           c.implicit_max_iterations, c.pair_viscosity)
+                                           c.implicit_max_iterations, c.pair_viscosity, c.period)
         total_iterations += iterations
     return solved, total_iterations
 
@@ -356,12 +370,12 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     if not c.implicit_viscosity:
         operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
                                 nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,
-                                c.pair_viscosity == "arithmetic", force)
+                                c.pair_viscosity == "arithmetic", force, c.period)
     old_gradient = None
     if c.alpha < 1.0 or c.incremental_pressure:
         grad = np.zeros((p.count, 2))
         operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
-                                    DIMENSION, start, stop, grad)
+                                    DIMENSION, start, stop, grad, c.period)
         # Incremental splitting: the viscous solve must see the forces that hold the material
         # (gravity against grad p^n), not the bare gravity kick dt g, which a very viscous
         # material would otherwise hand to the no-slip walls instead of to its pressure.
@@ -385,14 +399,15 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         state.implicit_solves.add(iterations)
     p.position[start:] += dt * velocity
 
-    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density)
+    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density,
+                             c.period)
     eos.tait_pressure(p.number_density, p.kind, c.n0, c.rho0, c.c0, c.beta, p.pressure)
     eos.ghost_pressure(p.ghost_wall, p.pressure)
 
     if c.alpha > 0.0:
         grad = np.zeros((p.count, 2))
         operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
-                                    DIMENSION, start, stop, grad)
+                                    DIMENSION, start, stop, grad, c.period)
         if old_gradient is not None:
             grad[start:] -= old_gradient[start:]  # the predictor carried grad p^n already
         correction = (-c.alpha * dt / c.rho0) * grad[start:]
@@ -400,7 +415,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         p.position[start:] += dt * correction
     if c.coulomb_walls and c.wall_friction_split:
         boundaries.coulomb_split_step(p.position, p.velocity, p.pressure, is_fluid, p.wall_frame, nl.offsets,
-                                      nl.neighbours, c.re, c.wall_area_norm, c.rho0, dt, start, stop)
+                                      nl.neighbours, c.re, c.wall_area_norm, c.rho0, dt, start, stop, c.period)
     if c.front_back_coefficient > 0:
         boundaries.front_back_friction(p.position, p.velocity, mech, c.front_back_coefficient, dt, start, stop)
     corrections, through = boundaries.cross_walls(before, p.position[start:], velocity, c.container, c.walls,
@@ -507,7 +522,8 @@ def initialise(state: State, c: Constants) -> None:
     """Number density and pressure of the initial configuration (before the first step)."""
     p = state.particles
     nl = ensure_neighbours(state, c, 0.0)
-    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, p.count, p.number_density)
+    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, p.count, p.number_density,
+                             c.period)
     eos.tait_pressure(p.number_density, p.kind, c.n0, c.rho0, c.c0, c.beta, p.pressure)
     eos.ghost_pressure(p.ghost_wall, p.pressure)
     if c.orifice is not None and not p.plug.any():

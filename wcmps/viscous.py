@@ -26,14 +26,14 @@ import numpy as np
 from numba import njit, prange
 
 from .errors import SimulationError
-from .kernel import weight
+from .kernel import pair_dx, weight
 from .boundaries import wall_factors
 from .operators import pair_mean_viscosity
 
 
 @njit(parallel=True, cache=True)
 def pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
-                      start, stop, arithmetic, coefficient, diagonal):
+                      start, stop, arithmetic, coefficient, diagonal, period=0.0):
     """c_ij along the list (coefficient, shape (offsets[-1],), 0 for boundary j and r >= re) and
     D_c,ii = sum_j c_ij f_c,ij over all j, boundary included with its wall factors f_c,ij
     (``wcmps.boundaries.wall_factors``; 1 for fluid j) (diagonal, (N, 2)). scale = 4d/(lambda n0);
@@ -46,7 +46,7 @@ def pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max
         total_y = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            dx = position[j, 0] - position[i, 0]
+            dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
             w = weight(math.sqrt(dx * dx + dy * dy), re)
             c = 0.0
@@ -217,7 +217,7 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
 
 def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, stick, beta_max: float,
           offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
-          max_iterations: int, pair_viscosity: str = "harmonic") -> tuple[np.ndarray, int]:
+          max_iterations: int, pair_viscosity: str = "harmonic", period: float = 0.0) -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by Jacobi-preconditioned CG.
 
     rhs, guess: (N, 2); stick: (N, 2) Coulomb wall factors (``wcmps.boundaries.coulomb_stick``);
@@ -225,12 +225,13 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
     below ``tolerance`` times the right-hand side's (per component). Returns (u, iterations).
     Raises SimulationError if it does not converge within ``max_iterations``.
     pair_viscosity: "harmonic" (Eq. 18) or "arithmetic" (``wcmps.operators.pair_mean_viscosity``).
+    period: the x period of a periodic scene (m), 0 for none (``wcmps.kernel.pair_dx``).
     """
     n = rhs.shape[0]
     coefficient = np.zeros(neighbours.shape[0])
     diagonal = np.zeros((n, 2))
     pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
-                      start, n, pair_viscosity == "arithmetic", coefficient, diagonal)
+                      start, n, pair_viscosity == "arithmetic", coefficient, diagonal, period)
     compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours, start)
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
     u[:start] = 0.0

@@ -53,3 +53,29 @@ def test_max_displacement_ignores_the_fixed_range():
     moved[0] = [5.0, 0.0]  # a boundary particle: ignored
     moved[3] = [0.3, 0.4]
     assert neighbours.max_displacement(moved, ref, 2) == pytest.approx(0.5)
+
+
+def brute_force_periodic_pairs(position, radius, period):
+    delta = position[None, :, :] - position[:, None, :]
+    delta[..., 0] -= period * np.round(delta[..., 0] / period)
+    d = np.linalg.norm(delta, axis=2)
+    i, j = np.nonzero((d < radius) & ~np.eye(len(position), dtype=bool))
+    return set(zip(i.tolist(), j.tolist()))
+
+
+@pytest.mark.parametrize("period", [0.15, 0.1501, 0.2])
+def test_periodic_search_finds_the_pairs_across_the_seam(period):
+    # Points a little beyond both ends of the period too (the solver wraps x only at rebuilds).
+    rng = np.random.default_rng(3)
+    position = np.column_stack([rng.uniform(-0.01, period + 0.01, 600), rng.uniform(0.0, 0.2, 600)])
+    radius = 0.05  # the period holds 3 or 4 cells of it
+    nl = neighbours.build(position, radius, period)
+    expected = brute_force_periodic_pairs(position, radius, period)
+    assert listed_pairs(nl) == expected
+    across = sum(1 for i, j in expected if abs(position[i, 0] - position[j, 0]) > period / 2)
+    assert across > 100  # the seam really is crossed by many pairs
+
+
+def test_periodic_search_refuses_a_period_shorter_than_three_cells():
+    with pytest.raises(ValueError, match="fewer than 3 cells"):
+        neighbours.build(np.zeros((2, 2)), 0.05, 0.14)

@@ -145,3 +145,29 @@ def test_with_overrides_changes_and_removes_tables():
     assert changed.geometry.front_back is None and changed.numerics.l0 == 0.005
     assert changed.geometry.condition("bottom").condition == "free_slip"
     assert scene.geometry.front_back is not None  # the original is untouched
+
+
+@pytest.mark.parametrize("geometry, words", [
+    ({"walls": ["left", "bottom"]}, ["geometry.periodic", "geometry.walls", "left"]),
+    ({"walls": ["bottom"], "width": 0.018}, ["geometry.width = 0.018", "3 (re + skin) = 0.0204"]),
+    ({"walls": ["bottom"], "width": 0.0241}, ["geometry.width = 0.0241", "whole number"]),
+])
+def test_periodic_scenes_are_refused_without_a_valid_period(geometry, words):
+    raw = with_changes(("geometry", "periodic"), True)
+    raw["geometry"].update(geometry)
+    raw["block"][0]["x"] = [0.0, raw["geometry"]["width"]]
+    message = error_of(raw)
+    for word in words:
+        assert word in message, message
+
+
+def test_a_periodic_scene_has_a_bed_of_exactly_one_period():
+    from wcmps import geometry
+    raw = with_changes(("geometry", "periodic"), True)
+    raw["geometry"].update({"walls": ["bottom"], "width": 0.024})
+    raw["block"][0]["x"] = [0.0, 0.024]
+    particles, info = geometry.build(scene_module.from_dict(raw))
+    boundary = particles.position[:particles.first_fluid]
+    # 12 columns of the lattice between x = 0 and the width, no corner columns beyond them
+    assert sorted(set(boundary[:, 0].round(9))) == pytest.approx([(k + 0.5) * 0.002 for k in range(12)])
+    assert info.fluid == 12 * 50

@@ -25,3 +25,23 @@ def test_velocity_profile_matches_analytic(n, K):
     assert result["rms_error_over_u_max"] < 0.08, result["rms_error_over_u_max"]
     assert result["mean_shear_rate_in_plug_per_s"] < 0.02 * result["shear_rate_at_wall_analytic_per_s"]
     assert result["wall_collisions"] == 0
+
+
+def test_periodic_channel_converges_to_the_analytic_profile():
+    """The channel with no ends (geometry.periodic, a period of 12 spacings), at l0 = 2 and 1 mm.
+
+    Along a periodic channel nothing may vary: within each bin across it the velocity spread is
+    round-off (below 1e-6 u_max; a seam that lost or doubled pairs makes the particles next to
+    it differ at the per-cent level). The error must fall at least as fast as first order in l0
+    (ratio <= 0.6 for a halving; the wall is located to about l0/4 and the strain rate is smeared
+    over re ~ 3 l0 at the plug edge, both first order; measured 8.9 % -> 3.1 %, ratio 0.35), and at
+    1 mm it must be within 5 % of u_max (the open channel's 8 % bound scaled by the halving of l0,
+    rounded up)."""
+    coarse = measure(n=1.0, m=1000.0, K=10.0, l0=0.002, periodic=True)
+    fine = measure(n=1.0, m=1000.0, K=10.0, l0=0.001, periodic=True)
+    for result in (coarse, fine):
+        assert result["largest_spread_in_bin_over_u_max"] < 1e-6, result["largest_spread_in_bin_over_u_max"]
+        assert result["wall_collisions"] == 0
+    ratio = fine["rms_error_over_u_max"] / coarse["rms_error_over_u_max"]
+    assert ratio <= 0.6, (coarse["rms_error_over_u_max"], fine["rms_error_over_u_max"])
+    assert fine["rms_error_over_u_max"] < 0.05, fine["rms_error_over_u_max"]
