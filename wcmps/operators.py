@@ -143,20 +143,39 @@ def laplacian(position, phi, offsets, neighbours, re, n0, laplacian_lambda, dime
         out[i] = scale * total
 
 
+# The corrected strain rate falls back to Eq. 15's n0/d normalisation where the moment matrix is
+# nearly singular (det below this fraction of the lattice's (n0/d)^2): a particle with a few
+# neighbours on one side only, e.g. spray. A half-space (a flat free surface) has det = 1/4 of it,
+# a right-angle corner 1/16, so those keep the correction.
+MOMENT_DETERMINANT_FLOOR = 0.01
+
+
 @njit(parallel=True, cache=True)
 def strain_rate(position, velocity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, n0, dimension,
-                start, stop, tensor, magnitude, period=0.0):
+                start, stop, tensor, magnitude, period=0.0, corrected=False):
     """Eq. 15 strain-rate tensor and its magnitude ||E|| = sqrt(E:E/2) (Eq. 11).
 
     tensor: (N, 3) with columns E_xx, E_yy, E_xy (1/s); magnitude: (N,) (1/s).
     The velocity differences u_j - u_i are used (the paper prints u_j); for a boundary
     neighbour j the difference is -(f_x u_i,x, f_y u_i,y) under j's wall condition
     (``wcmps.boundaries.wall_factors``; stick (N, 2) the Coulomb factors).
+
+    The velocity gradient is G = A B with A_ab = sum_j (u_j - u_i)_a r_ij,b W_ij / r_ij^2 and
+    B = (d/n0) I (Eq. 15), or, ``corrected``, B = M^-1 with M = sum_j r_ij r_ij^T W_ij / r_ij^2
+    (boundary neighbours included): then G is exact for any linear velocity field on any
+    particle set (first-order consistent), where Eq. 15 is exact only where M = (n0/d) I, i.e.
+    on the undisturbed lattice, and on a disordered set errs by a factor of order one (measured
+    in a sheared layer: below). E = (G + G^T) / 2.
     """
     for i in prange(start, stop):
-        exx = 0.0
-        eyy = 0.0
-        exy = 0.0
+        gxx = 0.0  # A: sum (u_j - u_i)_a r_b W / r^2, velocity component a, direction b
+        gxy = 0.0
+        gyx = 0.0
+        gyy = 0.0
+        mxx = 0.0  # M: sum r_a r_b W / r^2
+        mxy = 0.0
+        myy = 0.0
+        shear = 0.0  # gxy + gyx, summed pairwise as Eq. 15 is (the mps branch keeps its round-off)
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
             dx = pair_dx(position, i, j, period)
@@ -172,12 +191,27 @@ def strain_rate(position, velocity, is_fluid, wall_frame, stick, beta_max, offse
                     du = -fx * velocity[i, 0]
                     dv = -fy * velocity[i, 1]
                 f = w / r2
-                exx += du * dx * f
-                eyy += dv * dy * f
-                exy += (du * dy + dv * dx) * f
-        exx *= dimension / n0
-        eyy *= dimension / n0
-        exy *= 0.5 * dimension / n0
+                gxx += du * dx * f
+                gxy += du * dy * f
+                gyx += dv * dx * f
+                gyy += dv * dy * f
+                shear += (du * dy + dv * dx) * f
+                mxx += dx * dx * f
+                mxy += dx * dy * f
+                myy += dy * dy * f
+        lattice = n0 / dimension
+        determinant = mxx * myy - mxy * mxy
+        if corrected and determinant > MOMENT_DETERMINANT_FLOOR * lattice * lattice:
+            # G = A M^-1, M^-1 = [[myy, -mxy], [-mxy, mxx]] / det
+            exx = (gxx * myy - gxy * mxy) / determinant
+            dudy = (gxy * mxx - gxx * mxy) / determinant
+            dvdx = (gyx * myy - gyy * mxy) / determinant
+            eyy = (gyy * mxx - gyx * mxy) / determinant
+            exy = 0.5 * (dudy + dvdx)
+        else:
+            exx = gxx * (dimension / n0)
+            eyy = gyy * (dimension / n0)
+            exy = shear * (0.5 * dimension / n0)
         tensor[i, 0] = exx
         tensor[i, 1] = eyy
         tensor[i, 2] = exy

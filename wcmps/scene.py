@@ -147,6 +147,17 @@ NUMERICS_SCHEMA = {
                                     "solves again, k - 1 times (a fixed-point iteration on the slip)"),
     "wall_friction_tolerance": Key("float", default=1e-3, low=0.0, high=1.0,
                                    doc="the sweeps stop early once no Coulomb factor (0-1) changed by more than this"),
+    "particle_shifting": Key("str", default="none", choices=("none", "fickian"),
+                             doc="none; fickian = after each step move fluid particles down the gradient of their "
+                                 "number density by A l0 |u| dt |grad C| (Lind et al. 2012, Skillen et al. 2013), "
+                                 "keeping the arrangement uniform in long shear flows (wcmps.shifting)"),
+    "shifting_coefficient": Key("float", default=2.0, low=0.0, low_open=True, high=100.0,
+                                doc="A of particle_shifting = \"fickian\" (dimensionless)"),
+    "strain_rate_operator": Key("str", default="mps", choices=("mps", "corrected"),
+                                doc="velocity gradient of the strain rate: mps = Eq. 15 (normalised by n0/d, exact "
+                                    "for a linear field on the lattice only); corrected = renormalised by each "
+                                    "particle's own moment matrix sum r r W / r^2, exact for a linear field on "
+                                    "any particle set (Randles & Libersky 1996; Khayyer & Gotoh's corrective matrix)"),
     "pair_viscosity": Key("str", default="arithmetic", choices=("harmonic", "arithmetic"),
                           doc="viscosity of a particle pair in Eq. 18: harmonic = 2 mu_i mu_j/(mu_i + mu_j) (the paper); "
                               "arithmetic = (mu_i + mu_j)/2, the pair force of the mean of the two stresses"),
@@ -234,6 +245,9 @@ class Numerics:
     pressure_splitting: str = "incremental"
     strain_rate_invariant: str = "deviatoric"
     pair_viscosity: str = "arithmetic"
+    strain_rate_operator: str = "mps"
+    particle_shifting: str = "none"
+    shifting_coefficient: float = 2.0
     wall_friction: str = "lagged_drag"
     wall_friction_sweeps: int = 1
     wall_friction_tolerance: float = 1e-3

@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import boundaries, eos, neighbours, operators, rheology, viscous
+from . import boundaries, eos, neighbours, operators, rheology, shifting, viscous
 from .errors import SceneError, SimulationError
 from .geometry import boundary_rows
 from .kernel import lattice_constants
@@ -68,6 +68,8 @@ class Constants:
     wall_friction_split: bool = False  # numerics.wall_friction = "split_step"
     wall_friction_sweeps: int = 1  # numerics.wall_friction_sweeps
     wall_friction_tolerance: float = 1e-3  # numerics.wall_friction_tolerance
+    corrected_strain_rate: bool = False  # numerics.strain_rate_operator = "corrected"
+    shifting_coefficient: float = 0.0  # A of numerics.particle_shifting = "fickian"; 0 = no shifting
     period: float = 0.0  # m, the x period of a geometry.periodic scene (its width); 0 = not periodic
 
     @staticmethod
@@ -98,6 +100,8 @@ class Constants:
             wall_friction_split=num.wall_friction == "split_step",
             wall_friction_tolerance=num.wall_friction_tolerance,
             period=scene.geometry.width if scene.geometry.periodic else 0.0,
+            corrected_strain_rate=num.strain_rate_operator == "corrected",
+            shifting_coefficient=num.shifting_coefficient if num.particle_shifting == "fickian" else 0.0,
         )
 
     @property
@@ -298,7 +302,7 @@ def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, w
     if with_strain_rate or c.needs_strain_rate:
         operators.strain_rate(p.position, p.velocity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
                               nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, start, stop, p.strain_tensor,
-                              p.strain_rate, c.period)
+                              p.strain_rate, c.period, c.corrected_strain_rate)
         if c.deviatoric_strain_rate:
             operators.deviatoric_magnitude(p.strain_tensor, start, stop, p.strain_rate)
     mech = np.zeros(p.count)
@@ -343,6 +347,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     4. corrector u' = -alpha dt grad p^{n+1} / rho0 at r*; u = u* + u', r = r* + dt u';
     5. (wall_friction = "split_step") the Coulomb walls' friction, then (scenes with front/back walls)
        theirs, each as a split step on the new velocity.
+    6. (particle_shifting = "fickian") the shift of the particle positions (``wcmps.shifting``).
 
     Accelerations divide by rho0, not rho_i = rho0 n_i/n0: in the bulk they differ by the ~1 %
     of weak compressibility, while at the free surface n_i drops because neighbours are missing,
@@ -418,6 +423,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
                                       nl.neighbours, c.re, c.wall_area_norm, c.rho0, dt, start, stop, c.period)
     if c.front_back_coefficient > 0:
         boundaries.front_back_friction(p.position, p.velocity, mech, c.front_back_coefficient, dt, start, stop)
+    if c.shifting_coefficient > 0:
+        shifting.apply(p.position, p.velocity, p.number_density, nl.offsets, nl.neighbours, c.re, c.n0, c.beta,
+                       c.shifting_coefficient, c.l0, dt, start, c.period)
     corrections, through = boundaries.cross_walls(before, p.position[start:], velocity, c.container, c.walls,
                                                   c.boundary_thickness, c.orifice, state.orifice_open,
                                                   0.5 * c.l0)

@@ -171,3 +171,37 @@ def test_no_slip_factor_is_morris():
     assert operators.no_slip_factor(position, 0, 1, frame, 10.0) == pytest.approx(1.0 + 0.75 / 0.5)
     assert operators.no_slip_factor(position, 0, 1, frame, 1.5) == 1.5  # the cap
     assert operators.no_slip_factor(position, 0, 1, frame, 1.0) == 1.0  # zero-velocity walls
+
+
+def _strain_rate(position, velocity, nl, corrected, start=0):
+    n = position.shape[0]
+    tensor, magnitude = np.zeros((n, 3)), np.zeros(n)
+    lattice_c = lattice_constants(L0, RE)
+    operators.strain_rate(position, velocity, np.ones(n, bool), np.zeros((n, 5)), np.ones((n, 2)), 1.0,
+                          nl.offsets, nl.neighbours, RE, lattice_c.n0, 2, start, n, tensor, magnitude, 0.0,
+                          corrected)
+    return tensor
+
+
+@pytest.mark.parametrize("jitter", [0.1, 0.3])
+def test_corrected_strain_rate_is_exact_for_linear_velocity_on_a_disordered_set(jitter):
+    """numerics.strain_rate_operator = "corrected": G = A M^-1 reproduces any linear field on any
+    particle set (round-off: 1e-9), in the interior and on the free edge of the patch alike;
+    Eq. 15 (mps) does not (errors of order the jitter: the test sees the difference)."""
+    position, nl, interior = setup_lattice(jitter=jitter)
+    a, b, c = 2.0, 3.0, -1.0
+    velocity = np.column_stack([a * position[:, 0] + b * position[:, 1], c * position[:, 0] - a * position[:, 1]])
+    expected = np.array([a, -a, (b + c) / 2])
+    corrected = _strain_rate(position, velocity, nl, True)
+    assert np.allclose(corrected, expected, rtol=0, atol=1e-9 * 3.0)  # every particle, edges included
+    plain = _strain_rate(position, velocity, nl, False)
+    assert np.abs(plain[interior] - expected).max() > 0.5 * jitter  # Eq. 15 errs on the disordered set
+
+
+def test_corrected_strain_rate_equals_eq15_on_the_lattice_interior():
+    position, nl, interior = setup_lattice()
+    rng = np.random.default_rng(5)
+    velocity = rng.normal(size=position.shape)  # any field: M = (n0/2) I makes the two the same
+    corrected = _strain_rate(position, velocity, nl, True)
+    plain = _strain_rate(position, velocity, nl, False)
+    assert np.allclose(corrected[interior], plain[interior], rtol=1e-9, atol=1e-9 * np.abs(plain).max())
