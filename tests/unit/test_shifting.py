@@ -1,0 +1,61 @@
+"""Particle shifting (wcmps.shifting): it moves a displaced particle back towards the spacing of
+its neighbours, leaves an undisturbed lattice and the free-surface layer alone, and is bounded."""
+
+import numpy as np
+import pytest
+
+from wcmps import neighbours, operators, shifting
+from wcmps.kernel import lattice_constants
+from tests.helpers import lattice
+
+L0 = 0.002
+RE = 3.1 * L0
+SIDE = 21
+N0 = lattice_constants(L0, RE).n0
+
+
+def _setup(position):
+    nl = neighbours.build(position, RE * 1.1)
+    n = position.shape[0]
+    density = np.zeros(n)
+    operators.number_density(position, np.zeros(n, np.int8), nl.offsets, nl.neighbours, RE, 0, n, density)
+    return nl, density
+
+
+def _shifted(position, speed=1.0, dt=1e-4, coefficient=2.0, beta=0.97):
+    nl, density = _setup(position)
+    moved = position.copy()
+    velocity = np.tile([speed, 0.0], (position.shape[0], 1))
+    shifting.apply(moved, velocity, density, nl.offsets, nl.neighbours, RE, N0, beta, coefficient, L0, dt, 0)
+    return moved, density
+
+
+def test_a_lattice_interior_is_not_shifted():
+    position = lattice(SIDE, SIDE, L0)
+    moved, density = _shifted(position)
+    interior = density > 0.999999 * N0
+    assert interior.sum() > 100
+    assert np.abs(moved[interior] - position[interior]).max() < 1e-9 * L0  # round-off of a zero sum
+
+
+def test_a_displaced_particle_moves_back_towards_its_lattice_site():
+    position = lattice(SIDE, SIDE, L0)
+    centre = int(np.argmin(np.linalg.norm(position - position.mean(axis=0), axis=1)))
+    site = position[centre].copy()
+    position[centre] += [0.3 * L0, 0.1 * L0]  # crowding its right-hand neighbour
+    moved, _ = _shifted(position)
+    before = np.linalg.norm(position[centre] - site)
+    after = np.linalg.norm(moved[centre] - site)
+    assert after < before  # down the concentration gradient: back towards the gap it left
+    # and the shift is the stated fraction of the step's displacement, capped at MAX_SHIFT l0
+    assert 0.0 < before - after <= shifting.MAX_SHIFT * L0
+
+
+def test_the_free_surface_layer_is_not_shifted_and_the_shift_is_capped():
+    position = lattice(SIDE, SIDE, L0, jitter=0.3)
+    moved, density = _shifted(position, speed=50.0, dt=1e-3)  # a huge step: the cap must bind
+    surface = density <= 0.97 * N0
+    assert surface.sum() > 50
+    assert np.array_equal(moved[surface], position[surface])
+    length = np.linalg.norm(moved - position, axis=1)
+    assert length.max() == pytest.approx(shifting.MAX_SHIFT * L0, rel=1e-9)
