@@ -122,6 +122,20 @@ RHEOLOGY_VARIANTS = {
 }
 
 
+# The operators study (issues 9 and 11): the particle discretisation, everything else the
+# scene's. "mps" is the scene as it is (Eq. 15's strain rate, no shifting); "corrected" the
+# first-order consistent strain rate (numerics.strain_rate_operator); "shifted" Fickian particle
+# shifting with A = 0.5 (wcmps.shifting; the coefficient at which the periodic mu(I) incline of
+# validation.bagnold holds a steady flow, where A = 2 sets the layer bouncing); both together.
+SHIFTING = {"numerics.particle_shifting": "fickian", "numerics.shifting_coefficient": 0.5}
+OPERATOR_VARIANTS = {
+    "mps": {},
+    "corrected": {"numerics.strain_rate_operator": "corrected"},
+    "shifted": dict(SHIFTING),
+    "corrected_shifted": {"numerics.strain_rate_operator": "corrected", **SHIFTING},
+}
+
+
 STUDIES = {
     # 5, 2.5 and 1.25 mm fit the 150 mm silo and its 40 mm orifice exactly (whole lattice
     # columns, symmetric about the axis); the default 2 mm cuts it as 38 mm (run.json says so).
@@ -131,6 +145,7 @@ STUDIES = {
     "cfl": Study("cfl", (0.2, 0.5, 1.0), "Courant number C (Eq. 21)"),
     "walls": Study("walls", tuple(WALL_VARIANTS), "wall model", WALL_VARIANTS),
     "rheology": Study("rheology", tuple(RHEOLOGY_VARIANTS), "granular law", RHEOLOGY_VARIANTS),
+    "operators": Study("operators", tuple(OPERATOR_VARIANTS), "particle operators", OPERATOR_VARIANTS),
     # one case per stored DEM reference (``stored_references``), each at its reference's depth:
     # its values are found at run time, so ``run_depth_study`` builds the cases, not study_cases
     "depth": Study("depth", (), "front/back wall distance T (m), one case per stored DEM reference"),

@@ -223,12 +223,14 @@ def build_parser() -> argparse.ArgumentParser:
                "                 default), free_slip (the frictionless extreme)\n"
                "  rheology       herschel_bulkley_paper (Table 1's law with the paper's numerics),\n"
                "                 herschel_bulkley (the same law, consistent numerics), mu_i (Jop et al. 2006)\n"
+               "  operators      mps (the scene's: Eq. 15), corrected (first-order consistent strain rate),\n"
+               "                 shifted (Fickian particle shifting, A = 0.5), corrected_shifted\n"
                "  depth          one case per stored DEM reference (validation/cases/silo/reference*), the\n"
                "                 scene's front/back walls at that reference's depth; OUT/<reference>/ each,\n"
                "                 and OUT/depth_summary.md: the DEM's and the model's change of rate with depth\n"
                "output: OUT/cases/<case>/ (run + observables/), OUT/report/ (report.md, report.html, PNG,\n"
                "metrics.csv, cases.csv, data/); the report folder exists only when complete.")
-    campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "walls", "rheology", "depth"],
+    campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "walls", "rheology", "operators", "depth"],
                           default=None,
                           help="speed-accuracy study (default: the single default case)")
     campaign.add_argument("--values", nargs="+", default=None, metavar="V",

@@ -413,6 +413,20 @@ def test_a_rheology_variant_runs_its_law_and_keeps_the_rest_of_the_scene():
     assert mu_i.material.parameters["solid_density"] == pytest.approx(dem["particle_density"], rel=1e-12)
 
 
+def test_an_operators_variant_changes_only_the_particle_operators():
+    """The operators study sets the strain-rate operator and the particle shifting and nothing
+    else; "mps" is the scene itself."""
+    base = campaign._load_scene(campaign.study_cases(None)[0])
+    mps, corrected, shifted, both = (campaign._load_scene(case) for case in campaign.study_cases("operators"))
+    assert mps.numerics == base.numerics
+    for variant in (corrected, shifted, both):
+        assert variant.geometry == base.geometry and variant.material == base.material
+    assert (corrected.numerics.strain_rate_operator, corrected.numerics.particle_shifting) == ("corrected", "none")
+    assert (shifted.numerics.strain_rate_operator, shifted.numerics.particle_shifting) == ("mps", "fickian")
+    assert shifted.numerics.shifting_coefficient == 0.5
+    assert (both.numerics.strain_rate_operator, both.numerics.particle_shifting) == ("corrected", "fickian")
+
+
 def test_load_campaign_gives_the_reports_numbers_as_dataframes(local_campaign, tmp_path):
     from validation.tables import load_campaign
 
