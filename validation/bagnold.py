@@ -1,0 +1,131 @@
+"""Steady mu(I) flow down a rough incline: Bagnold's profile and Pouliquen's flow rule (issue 9).
+
+The scene: an infinite layer H deep (geometry.periodic, a period of 12 spacings) on a no-slip
+bed inclined at theta (gravity [g sin(theta), -g cos(theta)]), the silo's mu(I) material
+(validation/cases/silo/scene.toml: rho = 950 kg/m^3, mu_s = tan 0.35, mu_2 = tan 32.76 deg,
+I0 = 0.279, d = 2 mm, rho_s = 950 / 0.6) and numerics (c0 = 15 m/s, CFL 0.5, beta 0.97,
+implicit viscosity), starting from rest on the lattice.
+
+Analytic steady state (GDR MiDi 2004; Forterre & Pouliquen 2008, Annu. Rev. Fluid Mech. 40:1):
+the shear stress over the normal stress is tan(theta) at every depth, so mu(I) = tan(theta)
+fixes I = I0 (tan theta - mu_s) / (mu_2 - tan theta) through the layer; with the lithostatic
+p = rho g cos(theta) (H - z) and phi = rho / rho_s,
+    du/dz = (I / d) sqrt(phi g cos(theta) (H - z)),
+    u(z) = (2/3) (I / d) sqrt(phi g cos(theta)) (H^(3/2) - (H - z)^(3/2))       (Bagnold),
+    u_mean = (3/5) u(H) = (2/5) (I / d) sqrt(phi g cos(theta)) H^(3/2)          (flow rule),
+i.e. Fr = u_mean / sqrt(g H cos(theta)) = (2/5) I sqrt(phi) H / d. The approach to it is slow:
+linearising mu(I) about I gives a relaxation time of about u_mean / (g cos(theta) I mu'(I))
+= 1.0 s at theta = 25 deg, H = 40 mm (mu'(I) = (mu_2 - mu_s) I0 / (I0 + I)^2).
+
+``measure`` records the mean down-slope speed and the mean nearest-neighbour distance (in l0:
+1 on the lattice; a scrambled arrangement has less) every ``sample`` s, and the final profile.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from wcmps import geometry, scene as scene_module, solver
+
+G = 9.81
+MATERIAL = {"density": 950.0, "rheology": "mu_i", "friction_angle": 0.35,
+            "friction_angle_2": 0.5717698629533423, "i0": 0.279, "grain_diameter": 0.002,
+            "solid_density": 950.0 / 0.6, "mu_max": 1.0e4}
+NUMERICS = {"sound_speed": 15.0, "beta": 0.97, "cfl": 0.5, "viscosity_treatment": "implicit"}
+PERIOD_COLUMNS = 12  # the fewest spacings that 3 (re + skin) = 10.2 l0 allows, rounded up
+
+
+def inertial_number(theta: float, material: dict = MATERIAL) -> float:
+    """I with mu(I) = tan(theta) (dimensionless); theta in rad, between the two friction angles."""
+    mu_s, mu_2 = math.tan(material["friction_angle"]), math.tan(material["friction_angle_2"])
+    mu = math.tan(theta)
+    if not mu_s < mu < mu_2:
+        raise ValueError(f"theta = {math.degrees(theta):.2f} deg: steady flow needs tan(theta) in ({mu_s:.3f}, {mu_2:.3f})")
+    return material["i0"] * (mu - mu_s) / (mu_2 - mu)
+
+
+def bagnold_profile(z: np.ndarray, depth: float, theta: float, material: dict = MATERIAL) -> np.ndarray:
+    """u(z) (m/s) of the steady layer, z (m) above the bed, depth H (m)."""
+    scale = (2.0 / 3.0) * inertial_number(theta, material) / material["grain_diameter"] * math.sqrt(
+        material["density"] / material["solid_density"] * G * math.cos(theta))
+    return scale * (depth**1.5 - np.clip(depth - z, 0.0, None) ** 1.5)
+
+
+def flow_rule_speed(depth: float, theta: float, material: dict = MATERIAL) -> float:
+    """Depth-averaged speed of the steady layer (m/s): 3/5 of the surface speed."""
+    return 0.6 * float(bagnold_profile(np.array([depth]), depth, theta, material)[0])
+
+
+def layer_scene(theta_deg: float, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
+                numerics: dict | None = None, material: dict | None = None):
+    """The periodic incline scene (module docstring); ``numerics`` / ``material`` override keys."""
+    theta = math.radians(theta_deg)
+    width = PERIOD_COLUMNS * l0
+    raw = {
+        "scene": {"name": "bagnold"},
+        "geometry": {"width": width, "height": 2 * depth, "walls": ["bottom"], "periodic": True},
+        "block": [{"x": [0.0, width], "y": [0.0, depth]}],
+        "material": dict(MATERIAL, **(material or {})),
+        "numerics": dict(NUMERICS, l0=l0, end_time=end_time, output_interval=end_time,
+                         gravity=[G * math.sin(theta), -G * math.cos(theta)], **(numerics or {})),
+    }
+    return scene_module.from_dict(raw)
+
+
+def _nearest_neighbour_mean(position: np.ndarray, period: float, l0: float) -> tuple[float, float]:
+    """Mean and smallest distance to the nearest other particle, in l0 (periodic in x)."""
+    wrapped = position.copy()
+    wrapped[:, 0] %= period
+    span = wrapped[:, 1].max() - wrapped[:, 1].min() + 10 * l0
+    distance = cKDTree(wrapped, boxsize=[period, 10 * span]).query(wrapped, k=2)[0][:, 1]
+    return float(distance.mean() / l0), float(distance.min() / l0)
+
+
+def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
+            sample: float = 0.25, numerics: dict | None = None, material: dict | None = None) -> dict:
+    """Run the layer from rest and compare it with the steady analytic state (SI units)."""
+    scene = layer_scene(theta_deg, depth, l0, end_time, numerics, material)
+    particles, _ = geometry.build(scene)
+    c = solver.Constants.from_scene(scene)
+    state = solver.new_state(particles)
+    history = []
+
+    def record(st, _c):
+        p = st.particles
+        u = p.velocity[p.first_fluid:, 0]
+        spacing, closest = _nearest_neighbour_mean(p.position[p.first_fluid:], c.period, l0)
+        history.append({"time_s": round(st.time, 6), "mean_speed_m_per_s": float(u.mean()),
+                        "mean_nearest_neighbour_l0": spacing, "closest_pair_l0": closest})
+
+    start = time.perf_counter()
+    solver.run(state, c, end_time, [solver.Schedule(record, interval=sample)])
+    wall = time.perf_counter() - start
+
+    theta = math.radians(theta_deg)
+    p = state.particles
+    y, u = p.position[p.first_fluid:, 1], p.velocity[p.first_fluid:, 0]
+    edges = np.arange(0.0, y.max() + l0, l0)
+    centres, simulated = [], []
+    for low, high in zip(edges[:-1], edges[1:]):
+        inside = (y >= low) & (y < high)
+        if inside.any():
+            centres.append(float(y[inside].mean()))
+            simulated.append(float(u[inside].mean()))
+    centres = np.array(centres)
+    exact = bagnold_profile(centres, depth, theta)
+    expected_mean = flow_rule_speed(depth, theta)
+    return {
+        "theta_deg": theta_deg, "depth_m": depth, "l0_m": l0, "end_time_s": end_time,
+        "inertial_number": inertial_number(theta), "flow_rule_mean_speed_m_per_s": expected_mean,
+        "mean_speed_m_per_s": float(u.mean()), "mean_speed_over_flow_rule": float(u.mean()) / expected_mean,
+        "profile_rms_error_over_surface_speed": float(np.sqrt(np.mean((np.array(simulated) - exact) ** 2))
+                                                      / bagnold_profile(np.array([depth]), depth, theta)[0]),
+        "steps": state.step, "wall_seconds": wall, "wall_collisions": state.wall_collisions,
+        "history": history,
+        "profile": {"z_m": centres.round(6).tolist(), "simulated_m_per_s": np.round(simulated, 5).tolist(),
+                    "bagnold_m_per_s": exact.round(5).tolist()},
+    }
