@@ -26,6 +26,10 @@ def setup_from_scene(scene: Scene) -> DemSetup:
     orifice = scene.geometry.orifice
     if orifice is None or orifice.wall != "bottom":
         raise SceneError("a DEM reference needs [geometry.orifice] with wall = \"bottom\" (a silo bed)")
+    missing = [side for side in ("left", "right") if side not in scene.geometry.walls]
+    if missing:
+        raise SceneError(f"a DEM reference needs the silo's side walls; geometry.walls lacks {missing}"
+                         + (" (a geometry.periodic scene has none)" if scene.geometry.periodic else ""))
     if "friction_angle" not in scene.material.parameters:
         raise SceneError(f"a DEM reference needs material.friction_angle; rheology "
                          f"{scene.material.rheology!r} has none")

@@ -57,3 +57,9 @@ def test_the_dem_takes_the_scenes_walls():
     assert setup_from_scene(scene_module.loads(text + "\n[dem]\ndepth = 0.04\n")).depth == 0.04
     with pytest.raises(SceneError, match=r"dem.depth = 0.03 contradicts the scene's walls \(0.04\)"):
         setup_from_scene(scene_module.loads(text + "\n[dem]\ndepth = 0.03\n"))
+
+
+def test_a_periodic_scene_cannot_be_a_dem_silo():
+    text = open(SILO).read().replace('walls = ["left", "right", "bottom"]', 'walls = ["bottom"]\nperiodic = true')
+    with pytest.raises(SceneError, match=r"side walls; geometry.walls lacks \['left', 'right'\] \(a geometry.periodic"):
+        setup_from_scene(scene_module.loads(text))
