@@ -291,16 +291,28 @@ def coulomb_stick(position, velocity, viscosity, pressure, is_fluid, wall_frame,
         stick[i, 1] = _stick(drag_side, velocity[i, 1], weight_y, friction_y, pressure_side * weight_y * area_norm)
 
 
-@njit(parallel=True, cache=True)
 def coulomb_split_step(position, velocity, pressure, is_fluid, wall_frame, offsets, neighbours, re, area_norm,
                        rho0, dt, start, stop, period=0.0):
+    """The Coulomb walls' split step (``coulomb_velocity_update``), then the positions moved with
+    the velocity change. Two passes: every particle's friction is computed from the positions
+    before any of them moves (moving them inside the parallel loop let one thread read a
+    neighbour's position while another wrote it, so two-thread runs differed from run to run)."""
+    moved = np.zeros((stop, 2))
+    coulomb_velocity_update(position, velocity, pressure, is_fluid, wall_frame, offsets, neighbours, re,
+                            area_norm, rho0, dt, start, stop, moved, period)
+    position[start:stop] += moved[start:stop]
+
+
+@njit(parallel=True, cache=True)
+def coulomb_velocity_update(position, velocity, pressure, is_fluid, wall_frame, offsets, neighbours, re, area_norm,
+                            rho0, dt, start, stop, moved, period=0.0):
     """Coulomb wall friction as a split step (numerics.wall_friction = "split_step"): the solve
     treats Coulomb walls as free slip, then each fluid particle near one loses, per tangential
     component t, dt F_i,t / rho0 of its speed, F_i,t = tan(delta_w) P_face,i a_i,t (N/m^3, the
     friction cap of ``coulomb_stick``), stopping where that is more than its speed and never
     reversing it: the exact Coulomb update of the velocity the other forces made, as for the
     front and back walls (``front_back_friction``), with no lag and no iteration. The position
-    moves with the velocity change (r += dt du). velocity, position: (N, 2)."""
+    change dt du goes to ``moved`` (N, 2); position is only read. velocity, position: (N, 2)."""
     for i in prange(start, stop):
         if not _near_wall(is_fluid, offsets, neighbours, i):
             continue
@@ -308,21 +320,21 @@ def coulomb_split_step(position, velocity, pressure, is_fluid, wall_frame, offse
             position, pressure, is_fluid, wall_frame, 1.0, offsets, neighbours, re, i, period)  # drag sums unused here
         if weight_x > 0.0:
             cap = friction_x * pressure_bed * area_norm  # (sum tan W / sum W) * P * (sum W) * area_norm
-            _coulomb_component(position, velocity, i, 0, dt * cap / rho0, dt)
+            _coulomb_component(moved, velocity, i, 0, dt * cap / rho0, dt)
         if weight_y > 0.0:
             cap = friction_y * pressure_side * area_norm
-            _coulomb_component(position, velocity, i, 1, dt * cap / rho0, dt)
+            _coulomb_component(moved, velocity, i, 1, dt * cap / rho0, dt)
 
 
 @njit(inline="always", cache=True)
-def _coulomb_component(position, velocity, i, k, loss, dt):
-    """u_k <- sign(u_k) max(0, |u_k| - loss), r_k moving with the change; loss >= 0 (m/s)."""
+def _coulomb_component(moved, velocity, i, k, loss, dt):
+    """u_k <- sign(u_k) max(0, |u_k| - loss), and moved_k += dt (new - old); loss >= 0 (m/s)."""
     u = velocity[i, k]
     if u > 0.0:
         new = max(0.0, u - loss)
     else:
         new = min(0.0, u + loss)
-    position[i, k] += dt * (new - u)
+    moved[i, k] += dt * (new - u)
     velocity[i, k] = new
 
 
