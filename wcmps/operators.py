@@ -192,13 +192,15 @@ def strain_rate(position, velocity, is_fluid, wall_frame, stick, beta_max, offse
                     dv = -fy * velocity[i, 1]
                 f = w / r2
                 gxx += du * dx * f
-                gxy += du * dy * f
-                gyx += dv * dx * f
                 gyy += dv * dy * f
-                shear += (du * dy + dv * dx) * f
-                mxx += dx * dx * f
-                mxy += dx * dy * f
-                myy += dy * dy * f
+                if corrected:  # the full gradient and the moment matrix, only where they are used
+                    gxy += du * dy * f
+                    gyx += dv * dx * f
+                    mxx += dx * dx * f
+                    mxy += dx * dy * f
+                    myy += dy * dy * f
+                else:
+                    shear += (du * dy + dv * dx) * f
         lattice = n0 / dimension
         determinant = mxx * myy - mxy * mxy
         if corrected and determinant > MOMENT_DETERMINANT_FLOOR * lattice * lattice:
