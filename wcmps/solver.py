@@ -69,6 +69,7 @@ class Constants:
     wall_friction_sweeps: int = 1  # numerics.wall_friction_sweeps
     wall_friction_tolerance: float = 1e-3  # numerics.wall_friction_tolerance
     corrected_strain_rate: bool = False  # numerics.strain_rate_operator = "corrected"
+    corrected_pressure_gradient: bool = False  # numerics.pressure_gradient = "corrected"
     shifting_coefficient: float = 0.0  # A of numerics.particle_shifting = "fickian"; 0 = no shifting
     period: float = 0.0  # m, the x period of a geometry.periodic scene (its width); 0 = not periodic
 
@@ -101,6 +102,7 @@ class Constants:
             wall_friction_tolerance=num.wall_friction_tolerance,
             period=scene.geometry.width if scene.geometry.periodic else 0.0,
             corrected_strain_rate=num.strain_rate_operator == "corrected",
+            corrected_pressure_gradient=num.pressure_gradient == "corrected",
             shifting_coefficient=num.shifting_coefficient if num.particle_shifting == "fickian" else 0.0,
         )
 
@@ -291,6 +293,14 @@ def wall_stick(state: State, c: Constants, nl: neighbours.NeighbourList, is_flui
     return stick
 
 
+def pressure_gradient(p: Particles, c: Constants, nl: neighbours.NeighbourList, out: np.ndarray) -> None:
+    """grad p (Pa/m) of the fluid particles into out (N, 2), by the scene's operator
+    (numerics.pressure_gradient: Eq. 5 with p_min, or the corrected one)."""
+    kernel = operators.corrected_pressure_gradient if c.corrected_pressure_gradient else operators.pressure_gradient
+    kernel(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, p.first_fluid, p.count, out,
+           c.period)
+
+
 def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool,
                      is_fluid: np.ndarray, stick: np.ndarray) -> np.ndarray:
     """Section 5 / step 1 of section 7: strain rate, mechanical pressure, effective viscosity.
@@ -379,8 +389,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     old_gradient = None
     if c.alpha < 1.0 or c.incremental_pressure:
         grad = np.zeros((p.count, 2))
-        operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
-                                    DIMENSION, start, stop, grad, c.period)
+        pressure_gradient(p, c, nl, grad)
         # Incremental splitting: the viscous solve must see the forces that hold the material
         # (gravity against grad p^n), not the bare gravity kick dt g, which a very viscous
         # material would otherwise hand to the no-slip walls instead of to its pressure.
@@ -411,8 +420,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
 
     if c.alpha > 0.0:
         grad = np.zeros((p.count, 2))
-        operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0,
-                                    DIMENSION, start, stop, grad, c.period)
+        pressure_gradient(p, c, nl, grad)
         if old_gradient is not None:
             grad[start:] -= old_gradient[start:]  # the predictor carried grad p^n already
         correction = (-c.alpha * dt / c.rho0) * grad[start:]

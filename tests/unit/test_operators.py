@@ -205,3 +205,39 @@ def test_corrected_strain_rate_equals_eq15_on_the_lattice_interior():
     corrected = _strain_rate(position, velocity, nl, True)
     plain = _strain_rate(position, velocity, nl, False)
     assert np.allclose(corrected[interior], plain[interior], rtol=1e-9, atol=1e-9 * np.abs(plain).max())
+
+
+def _pressure_gradient(kernel, position, pressure, nl):
+    n = position.shape[0]
+    out = np.zeros((n, 2))
+    kernel(position, pressure, nl.offsets, nl.neighbours, RE, lattice_constants(L0, RE).n0, 2, 0, n, out)
+    return out
+
+
+@pytest.mark.parametrize("jitter", [0.1, 0.3])
+def test_corrected_pressure_gradient_is_exact_for_a_linear_pressure_on_a_disordered_set(jitter):
+    """numerics.pressure_gradient = "corrected": M^-1 sum (p_j - p_i) e_ij reproduces a linear
+    pressure's gradient on any particle set (round-off: 1e-9 of it), edges of the patch included.
+    The minimum-pressure form (the default) gives a lithostatic pressure, varying in y only, a
+    sideways component of the order of the jitter times its gradient: the force by which a
+    disordered arrangement carries shear through its pressure (issue 9)."""
+    position, nl, interior = setup_lattice(jitter=jitter)
+    slope = 950.0 * 9.81  # Pa/m: a lithostatic pressure of the silo's material
+    pressure = 400.0 - slope * position[:, 1]
+    corrected = _pressure_gradient(operators.corrected_pressure_gradient, position, pressure, nl)
+    assert np.allclose(corrected, [0.0, -slope], rtol=0, atol=1e-9 * slope)
+    plain = _pressure_gradient(operators.pressure_gradient, position, pressure, nl)
+    assert np.abs(plain[interior, 0]).max() > 0.5 * jitter * slope
+
+
+def test_corrected_pressure_gradient_equals_eq5_on_the_lattice_interior():
+    """On the lattice interior M = (n0/2) I and sum_j e_ij = 0, so the corrected form, the
+    minimum-pressure form and Eq. 5 are one operator there, for any pressure field."""
+    position, nl, interior = setup_lattice()
+    pressure = np.random.default_rng(7).uniform(0.0, 500.0, size=position.shape[0])
+    corrected = _pressure_gradient(operators.corrected_pressure_gradient, position, pressure, nl)
+    plain = _pressure_gradient(operators.pressure_gradient, position, pressure, nl)
+    eq5 = _pressure_gradient(operators.gradient, position, pressure, nl)
+    scale = 1e-9 * np.abs(plain).max()
+    assert np.allclose(corrected[interior], eq5[interior], rtol=1e-9, atol=scale)
+    assert np.allclose(plain[interior], eq5[interior], rtol=1e-9, atol=scale)
