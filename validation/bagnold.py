@@ -17,7 +17,7 @@ i.e. Fr = u_mean / sqrt(g H cos(theta)) = (2/5) I sqrt(phi) H / d. The approach 
 linearising mu(I) about I gives a relaxation time of about u_mean / (g cos(theta) I mu'(I))
 = 1.0 s at theta = 25 deg, H = 40 mm (mu'(I) = (mu_2 - mu_s) I0 / (I0 + I)^2).
 
-``measure`` records the mean down-slope speed and the mean nearest-neighbour distance (in l0:
+``measure`` records (until end_time, or until the run fails: then ``failure`` says why) the mean down-slope speed and the mean nearest-neighbour distance (in l0:
 1 on the lattice; a scrambled arrangement has less) every ``sample`` s, and the final profile.
 """
 
@@ -30,6 +30,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from wcmps import geometry, scene as scene_module, solver
+from wcmps.errors import SimulationError
 
 G = 9.81
 MATERIAL = {"density": 950.0, "rheology": "mu_i", "friction_angle": 0.35,
@@ -102,7 +103,11 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
                         "mean_nearest_neighbour_l0": spacing, "closest_pair_l0": closest})
 
     start = time.perf_counter()
-    solver.run(state, c, end_time, [solver.Schedule(record, interval=sample)])
+    failure = None
+    try:
+        solver.run(state, c, end_time, [solver.Schedule(record, interval=sample)])
+    except SimulationError as error:  # a variant that blows up is a result too: keep its history
+        failure = str(error)
     wall = time.perf_counter() - start
 
     theta = math.radians(theta_deg)
@@ -124,7 +129,7 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
         "mean_speed_m_per_s": float(u.mean()), "mean_speed_over_flow_rule": float(u.mean()) / expected_mean,
         "profile_rms_error_over_surface_speed": float(np.sqrt(np.mean((np.array(simulated) - exact) ** 2))
                                                       / bagnold_profile(np.array([depth]), depth, theta)[0]),
-        "steps": state.step, "wall_seconds": wall, "wall_collisions": state.wall_collisions,
+        "failure": failure, "steps": state.step, "wall_seconds": wall, "wall_collisions": state.wall_collisions,
         "history": history,
         "profile": {"z_m": centres.round(6).tolist(), "simulated_m_per_s": np.round(simulated, 5).tolist(),
                     "bagnold_m_per_s": exact.round(5).tolist()},

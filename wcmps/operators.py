@@ -121,16 +121,20 @@ MOMENT_DETERMINANT_FLOOR = 0.01
 
 
 @njit(parallel=True, cache=True)
-def corrected_pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension, start, stop, out,
-                                period=0.0):
+def corrected_pressure_gradient(position, pressure, number_density, surface_density, offsets, neighbours, re, n0,
+                                dimension, start, stop, out, period=0.0):
     """The first-order consistent pressure gradient (numerics.pressure_gradient = "corrected"):
 
         <grad p>_i = M_i^-1 sum_j (p_j - p_i) r_ij W_ij / |r_ij|^2,
         M_i = sum_j r_ij r_ij^T W_ij / |r_ij|^2       (boundary neighbours included),
 
     exact for any linear pressure field on any particle set (the corrective matrix of Khayyer &
-    Gotoh 2011, the same M as the corrected strain rate). Where M is nearly singular
-    (``MOMENT_DETERMINANT_FLOOR``) it falls back to ``pressure_gradient``'s minimum-pressure form.
+    Gotoh 2011, the same M as the corrected strain rate). Free-surface particles (number density
+    below surface_density = beta n0, Eq. 19) and particles whose M is nearly singular
+    (``MOMENT_DETERMINANT_FLOOR``) keep ``pressure_gradient``'s minimum-pressure form: there
+    p_i = 0 is imposed rather than computed, the neighbourhood is one-sided, and M^-1 amplified
+    the noise of the imposed pressure into ejections (measured: corrected everywhere, a surface
+    particle of the mu(I) incline was thrown 0.2 m up at 2.0-2.5 s).
 
     Why (issue 9): on a disordered particle set the minimum-pressure form is not zero for a
     uniform or hydrostatic pressure: its term -p_min,i sum_j e_ij is a repulsion from wherever
@@ -169,7 +173,7 @@ def corrected_pressure_gradient(position, pressure, offsets, neighbours, re, n0,
                 mxy += dx * dy * f
                 myy += dy * dy * f
         determinant = mxx * myy - mxy * mxy
-        if determinant > MOMENT_DETERMINANT_FLOOR * lattice * lattice:
+        if number_density[i] >= surface_density and determinant > MOMENT_DETERMINANT_FLOOR * lattice * lattice:
             out[i, 0] = (myy * px - mxy * py) / determinant
             out[i, 1] = (mxx * py - mxy * px) / determinant
         else:  # the minimum-pressure form: sum (p_j - p_min) e_ij = sum (p_j - p_i) e_ij + (p_i - p_min) sum e_ij

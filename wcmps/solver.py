@@ -296,9 +296,13 @@ def wall_stick(state: State, c: Constants, nl: neighbours.NeighbourList, is_flui
 def pressure_gradient(p: Particles, c: Constants, nl: neighbours.NeighbourList, out: np.ndarray) -> None:
     """grad p (Pa/m) of the fluid particles into out (N, 2), by the scene's operator
     (numerics.pressure_gradient: Eq. 5 with p_min, or the corrected one)."""
-    kernel = operators.corrected_pressure_gradient if c.corrected_pressure_gradient else operators.pressure_gradient
-    kernel(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, p.first_fluid, p.count, out,
-           c.period)
+    if c.corrected_pressure_gradient:
+        operators.corrected_pressure_gradient(p.position, p.pressure, p.number_density, c.beta * c.n0, nl.offsets,
+                                              nl.neighbours, c.re, c.n0, DIMENSION, p.first_fluid, p.count, out,
+                                              c.period)
+    else:
+        operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION,
+                                    p.first_fluid, p.count, out, c.period)
 
 
 def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool,

@@ -210,7 +210,11 @@ def test_corrected_strain_rate_equals_eq15_on_the_lattice_interior():
 def _pressure_gradient(kernel, position, pressure, nl):
     n = position.shape[0]
     out = np.zeros((n, 2))
-    kernel(position, pressure, nl.offsets, nl.neighbours, RE, lattice_constants(L0, RE).n0, 2, 0, n, out)
+    n0 = lattice_constants(L0, RE).n0
+    if kernel is operators.corrected_pressure_gradient:  # every particle counted as inside (density n0)
+        kernel(position, pressure, np.full(n, n0), 0.97 * n0, nl.offsets, nl.neighbours, RE, n0, 2, 0, n, out)
+    else:
+        kernel(position, pressure, nl.offsets, nl.neighbours, RE, n0, 2, 0, n, out)
     return out
 
 
