@@ -17,8 +17,11 @@ i.e. Fr = u_mean / sqrt(g H cos(theta)) = (2/5) I sqrt(phi) H / d. The approach 
 linearising mu(I) about I gives a relaxation time of about u_mean / (g cos(theta) I mu'(I))
 = 1.0 s at theta = 25 deg, H = 40 mm (mu'(I) = (mu_2 - mu_s) I0 / (I0 + I)^2).
 
-``measure`` records (until end_time, or until the run fails: then ``failure`` says why) the mean down-slope speed and the mean nearest-neighbour distance (in l0:
-1 on the lattice; a scrambled arrangement has less) every ``sample`` s, and the final profile.
+``measure`` records every ``sample`` s, until end_time or until the run fails (``failure`` then
+says why): the mean down-slope speed beside the 1-D continuum's (``continuum_transient``), the
+mean nearest-neighbour distance (in l0: 1 on the lattice; a scrambled arrangement has less), and
+who holds the layer back (``load_shares``: the viscous term or the pressure term); and the final
+profile.
 """
 
 from __future__ import annotations
@@ -61,6 +64,58 @@ def flow_rule_speed(depth: float, theta: float, material: dict = MATERIAL) -> fl
     return 0.6 * float(bagnold_profile(np.array([depth]), depth, theta, material)[0])
 
 
+def continuum_transient(theta_deg: float, depth: float = 0.04, times: np.ndarray | None = None,
+                        cells: int = 200, dt: float = 2.0e-4, material: dict = MATERIAL) -> np.ndarray:
+    """The mean down-slope speed (m/s) at ``times`` (s) of the same layer as a 1-D continuum,
+    started from rest: the depth-resolved simple shear flow u(z, t) of the mu(I) law with the
+    solver's regularisation (mu_eff = min(mu(I) p / gamma_dot, mu_max)) and the lithostatic
+    p = rho g cos(theta) (H - z),
+
+        rho du/dt = rho g sin(theta) + d/dz (mu_eff du/dz),   u(0) = 0,  du/dz(H) = 0,
+
+    by finite volumes (``cells`` layers) and backward Euler with mu_eff lagged by a step (the
+    solver's own linearisation; first order in dt). It is the reference for the particle run's
+    whole approach to the flow rule, not just its end: in 1-D simple shear nothing but the
+    rheology sets the speed. Its steady state is ``bagnold_profile`` (a test checks it)."""
+    from scipy.linalg import solve_banded
+
+    theta = math.radians(theta_deg)
+    times = np.arange(0.0, 7.01, 0.25) if times is None else np.asarray(times, dtype=float)
+    rho, h = material["density"], depth / cells
+    mu_s, mu_2 = math.tan(material["friction_angle"]), math.tan(material["friction_angle_2"])
+    faces = np.arange(1, cells) * h  # interior faces between cells k-1 and k, z above the bed
+    pressure = rho * G * math.cos(theta) * (depth - faces)
+    bed_pressure = rho * G * math.cos(theta) * depth
+    u = np.zeros(cells)  # cell centres at (k + 1/2) h
+    out, t, step = [], 0.0, 0
+    for target in times:
+        while t < target - 1e-12:
+            shear = np.abs(np.diff(u)) / h  # at the interior faces
+            bed_shear = abs(u[0]) / (0.5 * h)
+            mu_face = _regularised_viscosity(shear, pressure, mu_s, mu_2, material)
+            mu_bed = _regularised_viscosity(np.array([bed_shear]), np.array([bed_pressure]), mu_s, mu_2, material)[0]
+            conductance = np.concatenate([[mu_bed / (0.5 * h)], mu_face / h, [0.0]]) * dt / (rho * h)
+            bands = np.zeros((3, cells))
+            bands[1] = 1.0 + conductance[:-1] + conductance[1:]
+            bands[0, 1:] = -conductance[1:-1]
+            bands[2, :-1] = -conductance[1:-1]
+            u = solve_banded((1, 1), bands, u + dt * G * math.sin(theta))
+            t += dt
+            step += 1
+        out.append(float(u.mean()))
+    return np.array(out)
+
+
+def _regularised_viscosity(shear_rate: np.ndarray, pressure: np.ndarray, mu_s: float, mu_2: float,
+                           material: dict) -> np.ndarray:
+    """mu_eff (Pa s) of ``wcmps.rheology``'s mu(I) law at shear rates gamma_dot (1/s) and pressures (Pa)."""
+    inertial = shear_rate * material["grain_diameter"] / np.sqrt(pressure / material["solid_density"])
+    mu = mu_s + (mu_2 - mu_s) / (material["i0"] / np.maximum(inertial, 1e-300) + 1.0)
+    with np.errstate(divide="ignore"):
+        viscosity = np.where(shear_rate > 0.0, mu * pressure / np.maximum(shear_rate, 1e-300), np.inf)
+    return np.minimum(viscosity, material["mu_max"])
+
+
 def layer_scene(theta_deg: float, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
                 numerics: dict | None = None, material: dict | None = None):
     """The periodic incline scene (module docstring); ``numerics`` / ``material`` override keys."""
@@ -86,6 +141,33 @@ def _nearest_neighbour_mean(position: np.ndarray, period: float, l0: float) -> t
     return float(distance.mean() / l0), float(distance.min() / l0)
 
 
+def load_shares(state: solver.State, c: solver.Constants, depth: float) -> dict | None:
+    """Who holds the layer back: the mean down-slope acceleration of the fluid particles from the
+    last step's viscous solve and from the pressure-gradient term, each over g sin(theta)
+    (dimensionless; a share of -1 balances gravity), in the top, middle and bottom third of the
+    depth: {"viscous": [top, middle, bottom], "pressure": [...]}. In the continuum the pressure
+    is a function of depth only, so its share is 0 and the viscous share -1 in steady flow; a
+    pressure share says the particle arrangement carries shear through its pressure. None before
+    the first step."""
+    p = state.particles
+    s = p.first_fluid
+    if state.viscous_change is None or state.last_dt == 0.0:
+        return None
+    grad = np.zeros((p.count, 2))
+    # dt_hint 0: rebuilds only where the next step would have rebuilt the same list anyway
+    solver.pressure_gradient(p, c, solver.ensure_neighbours(state, c, 0.0), grad)
+    along = c.gravity[0]
+    viscous = state.viscous_change[s:, 0] / state.last_dt / along
+    pressure = -grad[s:, 0] / c.rho0 / along
+    third = np.minimum((p.position[s:, 1] / (depth / 3.0)).astype(int), 2)  # 0 bottom, 1 middle, 2 top
+    shares = {"viscous": [], "pressure": []}
+    for band in (2, 1, 0):
+        inside = third == band
+        shares["viscous"].append(round(float(viscous[inside].mean()), 3) if inside.any() else None)
+        shares["pressure"].append(round(float(pressure[inside].mean()), 3) if inside.any() else None)
+    return shares
+
+
 def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
             sample: float = 0.25, numerics: dict | None = None, material: dict | None = None) -> dict:
     """Run the layer from rest and compare it with the steady analytic state (SI units)."""
@@ -100,7 +182,8 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
         u = p.velocity[p.first_fluid:, 0]
         spacing, closest = _nearest_neighbour_mean(p.position[p.first_fluid:], c.period, l0)
         history.append({"time_s": round(st.time, 6), "mean_speed_m_per_s": float(u.mean()),
-                        "mean_nearest_neighbour_l0": spacing, "closest_pair_l0": closest})
+                        "mean_nearest_neighbour_l0": spacing, "closest_pair_l0": closest,
+                        "downslope_load_share": load_shares(st, c, depth)})
 
     start = time.perf_counter()
     failure = None
@@ -109,6 +192,10 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
     except SimulationError as error:  # a variant that blows up is a result too: keep its history
         failure = str(error)
     wall = time.perf_counter() - start
+    continuum = continuum_transient(theta_deg, depth, [h["time_s"] for h in history],
+                                    material=dict(MATERIAL, **(material or {})))
+    for entry, speed in zip(history, continuum):
+        entry["continuum_mean_speed_m_per_s"] = float(speed)
 
     theta = math.radians(theta_deg)
     p = state.particles

@@ -113,74 +113,6 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
         out[i, 1] = dimension / n0 * (py - lowest * ey)
 
 
-# The corrected operators (strain rate, pressure gradient) fall back to the uncorrected ones where
-# the moment matrix is nearly singular (det below this fraction of the lattice's (n0/d)^2): a particle with a few
-# neighbours on one side only, e.g. spray. A half-space (a flat free surface) has det = 1/4 of it,
-# a right-angle corner 1/16, so those keep the correction.
-MOMENT_DETERMINANT_FLOOR = 0.01
-
-
-@njit(parallel=True, cache=True)
-def corrected_pressure_gradient(position, pressure, number_density, surface_density, offsets, neighbours, re, n0,
-                                dimension, start, stop, out, period=0.0):
-    """The first-order consistent pressure gradient (numerics.pressure_gradient = "corrected"):
-
-        <grad p>_i = M_i^-1 sum_j (p_j - p_i) r_ij W_ij / |r_ij|^2,
-        M_i = sum_j r_ij r_ij^T W_ij / |r_ij|^2       (boundary neighbours included),
-
-    exact for any linear pressure field on any particle set (the corrective matrix of Khayyer &
-    Gotoh 2011, the same M as the corrected strain rate). Free-surface particles (number density
-    below surface_density = beta n0, Eq. 19) and particles whose M is nearly singular
-    (``MOMENT_DETERMINANT_FLOOR``) keep ``pressure_gradient``'s minimum-pressure form: there
-    p_i = 0 is imposed rather than computed, the neighbourhood is one-sided, and M^-1 amplified
-    the noise of the imposed pressure into ejections (measured: corrected everywhere, a surface
-    particle of the mu(I) incline was thrown 0.2 m up at 2.0-2.5 s).
-
-    Why (issue 9): on a disordered particle set the minimum-pressure form is not zero for a
-    uniform or hydrostatic pressure: its term -p_min,i sum_j e_ij is a repulsion from wherever
-    the neighbours crowd, proportional to the pressure, like the contacts of frictionless grains,
-    and so it carries shear stress that no term of the continuum model carries. Measured in the
-    periodic mu(I) layer at 25 deg once its lattice had scrambled: this term took 47 % of the
-    down-slope load in the middle third of the layer and handed it to the lowest third, the
-    viscous stress left was below mu_s p, and the layer stopped. Pa/m; out: (N, 2).
-    """
-    lattice = n0 / dimension
-    for i in prange(start, stop):
-        lowest = pressure[i]
-        px = 0.0  # sum (p_j - p_i) e_ij
-        py = 0.0
-        ex = 0.0  # sum e_ij (for the fallback)
-        ey = 0.0
-        mxx = 0.0
-        mxy = 0.0
-        myy = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
-            j = neighbours[k]
-            dx = pair_dx(position, i, j, period)
-            dy = position[j, 1] - position[i, 1]
-            r2 = dx * dx + dy * dy
-            w = weight(math.sqrt(r2), re)
-            if w > 0.0:
-                f = w / r2
-                pj = pressure[j]
-                if pj < lowest:
-                    lowest = pj
-                px += (pj - pressure[i]) * f * dx
-                py += (pj - pressure[i]) * f * dy
-                ex += f * dx
-                ey += f * dy
-                mxx += dx * dx * f
-                mxy += dx * dy * f
-                myy += dy * dy * f
-        determinant = mxx * myy - mxy * mxy
-        if number_density[i] >= surface_density and determinant > MOMENT_DETERMINANT_FLOOR * lattice * lattice:
-            out[i, 0] = (myy * px - mxy * py) / determinant
-            out[i, 1] = (mxx * py - mxy * px) / determinant
-        else:  # the minimum-pressure form: sum (p_j - p_min) e_ij = sum (p_j - p_i) e_ij + (p_i - p_min) sum e_ij
-            out[i, 0] = dimension / n0 * (px + (pressure[i] - lowest) * ex)
-            out[i, 1] = dimension / n0 * (py + (pressure[i] - lowest) * ey)
-
-
 @njit(parallel=True, cache=True)
 def divergence(position, vector, offsets, neighbours, re, n0, dimension, start, stop, out, period=0.0):
     """Eq. 6: <div u>_i = d/n0 sum_j (u_j - u_i).r_ij / |r_ij|^2 W_ij. vector: (N, 2); out: (N,)."""
@@ -209,6 +141,13 @@ def laplacian(position, phi, offsets, neighbours, re, n0, laplacian_lambda, dime
             dy = position[j, 1] - position[i, 1]
             total += (phi[j] - phi[i]) * weight(math.sqrt(dx * dx + dy * dy), re)
         out[i] = scale * total
+
+
+# The corrected strain rate falls back to Eq. 15's n0/d normalisation where the moment matrix is
+# nearly singular (det below this fraction of the lattice's (n0/d)^2): a particle with a few
+# neighbours on one side only, e.g. spray. A half-space (a flat free surface) has det = 1/4 of it,
+# a right-angle corner 1/16, so those keep the correction.
+MOMENT_DETERMINANT_FLOOR = 0.01
 
 
 @njit(parallel=True, cache=True)

@@ -153,11 +153,6 @@ NUMERICS_SCHEMA = {
                                  "keeping the arrangement uniform in long shear flows (wcmps.shifting)"),
     "shifting_coefficient": Key("float", default=2.0, low=0.0, low_open=True, high=100.0,
                                 doc="A of particle_shifting = \"fickian\" (dimensionless)"),
-    "pressure_gradient": Key("str", default="min_pressure", choices=("min_pressure", "corrected"),
-                             doc="min_pressure = Eq. 5 with p_min,i (Koshizuka & Oka 1996; every pair repulsive); "
-                                 "corrected = sum (p_j - p_i) r W / r^2 renormalised by each particle's moment "
-                                 "matrix, exact for a linear pressure on any particle set, so a disordered "
-                                 "arrangement carries no shear through its pressure (wcmps.operators)"),
     "strain_rate_operator": Key("str", default="mps", choices=("mps", "corrected"),
                                 doc="velocity gradient of the strain rate: mps = Eq. 15 (normalised by n0/d, exact "
                                     "for a linear field on the lattice only); corrected = renormalised by each "
@@ -251,7 +246,6 @@ class Numerics:
     strain_rate_invariant: str = "deviatoric"
     pair_viscosity: str = "arithmetic"
     strain_rate_operator: str = "mps"
-    pressure_gradient: str = "min_pressure"
     particle_shifting: str = "none"
     shifting_coefficient: float = 2.0
     wall_friction: str = "lagged_drag"

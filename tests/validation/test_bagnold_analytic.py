@@ -36,3 +36,22 @@ def test_the_flow_rule_is_the_depth_average_of_the_profile():
 def test_no_steady_flow_outside_the_two_friction_angles():
     with pytest.raises(ValueError, match="steady flow needs"):
         bagnold.inertial_number(math.radians(15.0))
+
+
+def test_the_continuum_transient_converges_to_the_flow_rule_and_in_its_grid():
+    """validation.bagnold.continuum_transient, the 1-D reference for the particle run's approach to
+    steady flow. (1) Long after the start (12 s, twelve relaxation times of about 1 s) its mean
+    speed is the flow rule, within 1 %: the first-order error of 100 finite volumes (h = H/100)
+    and backward Euler; the regularisation mu_max = 1e4 Pa s acts only where gamma_dot < mu_s p /
+    mu_max < 0.01 1/s, i.e. nowhere in the flowing layer. (2) Over the transient (0.5-4 s) halving
+    both the cell size and dt moves it by under 1 % of the flow rule: it is converged at the grid
+    the measurements use (200 cells, dt = 2e-4 s)."""
+    theta = 25.0
+    expected = bagnold.flow_rule_speed(0.04, math.radians(theta))
+    late = bagnold.continuum_transient(theta, times=[12.0], cells=100, dt=4e-4)[0]
+    assert late == pytest.approx(expected, rel=0.01)
+    times = [0.5, 1.0, 2.0, 4.0]
+    coarse = bagnold.continuum_transient(theta, times=times, cells=50, dt=8e-4)
+    fine = bagnold.continuum_transient(theta, times=times, cells=100, dt=4e-4)
+    assert np.abs(coarse - fine).max() < 0.01 * expected, (coarse, fine)
+    assert np.all(np.diff(fine) > 0)  # from rest, the layer only accelerates towards the flow rule
