@@ -33,6 +33,7 @@ from typing import Callable, Sequence, TextIO
 
 import numpy as np
 
+from wcmps import logs
 from wcmps.errors import SceneError
 
 from .coarse_grain import (Fields, Grid, coarse_grain_snapshot, packing_fraction_in_box,
@@ -51,6 +52,8 @@ RUN_METADATA = "run_metadata.json"
 SETUP_FILE = "dem_setup.json"
 RUNS_FILE = "liggghts_runs.json"   # one entry per LIGGGHTS invocation (main run, resumptions)
 LIGGGHTS_FOLDER = "liggghts"
+
+log = logs.logger.getChild("dem")
 
 
 def partial_folder(out_dir: str | Path) -> Path:
@@ -110,6 +113,8 @@ def _launch(setup: DemSetup, folder: Path, ranks: int, resume: bool,
     entry = {"script": script, "ranks": ranks, "log": log_name,
              "restart_file": variables["restart_file"] if variables else None,
              "started": datetime.datetime.now().isoformat(timespec="seconds")}
+    log.debug("LIGGGHTS %s on %d rank(s) in %s (log %s)%s", script, ranks, run_dir, log_name,
+              f", from {restart.name}" if resume else "")
     try:
         result = run_liggghts(run_dir, script, ranks=ranks, variables=variables,
                               log_name=log_name,
@@ -363,6 +368,10 @@ def _parser() -> argparse.ArgumentParser:
                              "numbers, without running")
     parser.add_argument("--overwrite", action="store_true",
                         help="with --dry-run: replace an earlier dry run in OUT (never a finished run)")
+    parser.add_argument("--log-level", choices=logs.LEVELS, default="info", metavar="LEVEL",
+                        help="what stderr shows: debug (also each LIGGGHTS launch), info (default: and the "
+                             "live LIGGGHTS progress line), warning or error (no progress line; one-line "
+                             "errors show at every level)")
     return parser
 
 
@@ -400,9 +409,11 @@ def main(argv: Sequence[str] | None = None,
     """``wcmps dem SCENE.toml --out DIR [--ranks N]``; returns the exit status.
 
     setup_loader turns a scene path into a DemSetup (the CLI passes the scene glue). Errors
-    are printed as one line on stderr, starting with ``error_prefix``.
+    are printed as one line on stderr, starting with ``error_prefix``, at every --log-level.
     """
     arguments = _parser().parse_args(argv)
+    logs.configure(arguments.log_level)
+    live = arguments.log_level in ("debug", "info")
     try:
         check_ranks(arguments.ranks)
         if arguments.reduce:
@@ -432,7 +443,7 @@ def main(argv: Sequence[str] | None = None,
             print(json.dumps(setup.summary()["derived"], indent=2))
             return 0
         metadata = run_reference(setup, arguments.out, ranks=arguments.ranks,
-                                 resume=arguments.resume,
+                                 resume=arguments.resume, progress=sys.stderr if live else None,
                                  particle_vtk=not arguments.no_particle_vtk)
     except (SceneError, LiggghtsError, FileExistsError, ValueError) as error:
         print(f"{error_prefix}{error}", file=sys.stderr)

@@ -20,7 +20,14 @@ def lattice(count_x: int, count_y: int, l0: float, jitter: float = 0.0, seed: in
 def tank_scene(width=0.1, height=0.15, depth=0.1, l0=0.005, viscosity=0.5, end_time=1.0,
                output_interval=0.1, extra_numerics: str = "", orifice: str = "") -> scene_module.Scene:
     """A closed-bottom tank of water-like material filled to ``depth`` (m)."""
-    return scene_module.loads(f"""
+    return scene_module.loads(tank_scene_text(width, height, depth, l0, viscosity, end_time, output_interval,
+                                              extra_numerics, orifice))
+
+
+def tank_scene_text(width=0.1, height=0.15, depth=0.1, l0=0.005, viscosity=0.5, end_time=1.0,
+                    output_interval=0.1, extra_numerics: str = "", orifice: str = "") -> str:
+    """The TOML of ``tank_scene`` (for the command line, which reads a file)."""
+    return f"""
 [scene]
 name = "tank"
 [geometry]
@@ -40,4 +47,4 @@ l0 = {l0}
 end_time = {end_time}
 output_interval = {output_interval}
 {extra_numerics}
-""")
+"""

@@ -2,6 +2,9 @@
 
 Errors a user can fix (a bad scene, a missing file) print one line ``wcmps: error: ...`` and
 exit with status 2; a run that blows up prints its message and exits with status 3.
+Status lines go through the ``wcmps`` logger (``wcmps.logs``): ``--log-level`` chooses what
+stderr shows, and a command that has an output folder also writes them to OUT/wcmps.log, with
+the results it prints on stdout.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import math
 import sys
 from pathlib import Path
 
+from . import logs
 from .errors import SceneError, SimulationError
 
 EXIT_USAGE = 2
@@ -18,6 +22,8 @@ EXIT_FAILED_RUN = 3
 
 
 EXIT_INTERRUPTED = 130
+
+log = logs.logger
 
 
 def positive_finite(option: str, value: float | None) -> None:
@@ -60,24 +66,30 @@ def _run(args: argparse.Namespace) -> int:
         result = run_scene(scene, args.out, show_progress=not args.quiet, end_time=args.end_time,
                            wall_time_limit=args.wall_time_limit, overwrite=args.overwrite,
                            checkpoint_interval=args.checkpoint_interval)
+    with logs.log_to_file(result.out_dir):  # the run's own log, moved into place with its output
+        return _report_run(result, scene)
+
+
+def _report_run(result, scene) -> int:
+    """What a finished (or stopped) run says: warnings, why it stopped, its one-line summary."""
     meta = result.metadata
     for warning in meta.get("warnings", ()):
-        print(f"wcmps: warning: {warning}", file=sys.stderr)
+        log.warning("%s", warning)
     if result.status == "interrupted":
-        print(f"wcmps: run {result.message}", file=sys.stderr)
-        print(f"wcmps: output so far is in {result.out_dir}", file=sys.stderr)
+        log.warning("run %s", result.message, extra=logs.PLAIN)
+        log.warning("output so far is in %s", result.out_dir, extra=logs.PLAIN)
         return EXIT_INTERRUPTED
     if result.status != "complete":
-        print(f"wcmps: run stopped: {result.message}", file=sys.stderr)
-        print(f"wcmps: output so far is in {result.out_dir}", file=sys.stderr)
+        log.error("run stopped: %s", result.message, extra=logs.PLAIN)
+        log.error("output so far is in %s", result.out_dir, extra=logs.PLAIN)
         return EXIT_FAILED_RUN
     cut = meta["particles"]["orifice_effective_width"]
     orifice = scene.geometry.orifice if scene is not None else None
     if cut is not None and orifice is not None and abs(cut - orifice.width) > 1e-9:
-        print(f"wcmps: note: the orifice was cut as {cut * 1000:.4g} mm (whole lattice columns) for the "
-              f"{orifice.width * 1000:.4g} mm asked", file=sys.stderr)
-    print(f"wcmps: {meta['steps']} steps to t = {meta['time_reached_s']:.4g} s in {meta['wall_seconds']:.1f} s "
-          f"({meta['particles']['total']} particles); results in {result.out_dir}")
+        log.info("note: the orifice was cut as %.4g mm (whole lattice columns) for the %.4g mm asked",
+                 cut * 1000, orifice.width * 1000)
+    logs.result(f"{meta['steps']} steps to t = {meta['time_reached_s']:.4g} s in {meta['wall_seconds']:.1f} s "
+                f"({meta['particles']['total']} particles); results in {result.out_dir}", prefix="wcmps: ")
     return 0
 
 
@@ -183,6 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="write a checkpoint every S seconds of wall time (default 300; one is also "
                           "written on SIGINT/SIGTERM)")
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    logs.add_level_option(run)
     run.set_defaults(handler=_run)
 
     sub.add_parser("dem", add_help=False, help="build and run the LIGGGHTS reference of a silo scene "
@@ -203,6 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help="use this scene instead of the shipped one")
     validate.add_argument("--quiet", action="store_true", help="no progress line")
     _add_silo_options(validate, suffix=" [silo]")
+    logs.add_level_option(validate)
     validate.set_defaults(handler=_validate)
 
     campaign = sub.add_parser(
@@ -245,6 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help="run every case again, even one OUT holds a finished run of (same scene and "
                                "code version: reused by default; an interrupted one is resumed)")
     _add_silo_options(campaign)
+    logs.add_level_option(campaign)
     campaign.set_defaults(handler=_campaign)
     return parser
 
@@ -252,28 +267,30 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["dem"]:
+        logs.configure()  # the DEM parser sets the level of its own --log-level
         try:
             return _dem(argv[1:])
         except SceneError as exc:
-            print(f"wcmps: error: {exc}", file=sys.stderr)
+            log.error("%s", exc)
             return EXIT_USAGE
     from validation import ValidationError  # the validation layer's one-line errors
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    logs.configure(getattr(args, "log_level", "info"))
     if not getattr(args, "handler", None):
         parser.print_help()
         return EXIT_USAGE
     try:
         return args.handler(args)
     except (SceneError, ValidationError) as exc:
-        print(f"wcmps: error: {exc}", file=sys.stderr)
+        log.error("%s", exc)
         return EXIT_USAGE
     except SimulationError as exc:
-        print(f"wcmps: run stopped: {exc}", file=sys.stderr)
+        log.error("run stopped: %s", exc, extra=logs.PLAIN)
         return EXIT_FAILED_RUN
     except KeyboardInterrupt:
-        print("wcmps: interrupted", file=sys.stderr)
+        log.warning("interrupted", extra=logs.PLAIN)
         return EXIT_INTERRUPTED
 
 

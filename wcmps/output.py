@@ -36,9 +36,9 @@ PARTIAL_SUFFIX = ".partial"
 # the entries each kind of output may hold (anything else in OUT is someone else's)
 KNOWN_ENTRIES = {
     "run": {MARKER, "run.json", "run.json.tmp", "discharge.csv", "scene.toml", "vtk", "checkpoint.pkl",
-            "checkpoint.pkl.tmp", "observables",
+            "checkpoint.pkl.tmp", "observables", "wcmps.log",
             "front.csv", "front.png", "front.pdf", "summary.json"},  # `wcmps validate dam_break` adds its comparison
-    "campaign": {MARKER, "cases", "report", "report.partial"},
+    "campaign": {MARKER, "cases", "report", "report.partial", "wcmps.log"},
 }
 
 

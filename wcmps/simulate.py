@@ -5,6 +5,7 @@ OUT/vtk/particles.pvd   ParaView collection (+ one .vtu per output time)
 OUT/discharge.csv       time, particles and mass inside, discharged mass and rate (per m depth)
 OUT/run.json            version, settings, lattice constants, wall time, steps, dt bounds, status
 OUT/checkpoint.pkl      (a stopped run only) what ``wcmps run --resume OUT`` continues from
+OUT/wcmps.log           the log of the run (``wcmps.logs``): its debug lines, then the command's
 
 The run is written in OUT.partial and moved into OUT when it ends (``wcmps.output``): OUT is
 new, or an earlier run replaced (``overwrite``) only by a complete one. run.json is written
@@ -30,7 +31,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from . import __version__, checkpoint, geometry, resources, solver
+from . import __version__, checkpoint, geometry, logs, resources, solver
 from . import scene as scene_module
 from .checkpoint import RunInterrupted, code_version, scene_fingerprint
 from .errors import SimulationError
@@ -39,6 +40,7 @@ from .progress import Progress
 from .scene import Scene
 from .vtk_io import SeriesWriter, write_pvd
 
+log = logs.logger
 DEFAULT_CHECKPOINT_INTERVAL = 300.0  # s of wall time: a run killed outright loses at most this much
 # Weakly compressible range. The density error of WC-MPS/SPH scales as Ma^2 (Monaghan 1994),
 # Ma = |u| / c0. The design rule c0 = 10 x the expected speed (sound_speed_factor) aims at 1 %;
@@ -188,6 +190,7 @@ class Driver:
     def save_checkpoint(self) -> None:
         checkpoint.save(self.work, self.payload())
         self.last_checkpoint = time.perf_counter()
+        log.debug("checkpoint at step %d, t = %.6g s (%s)", self.state.step, self.state.time, self.stage)
 
     def guard(self, state: solver.State, c: solver.Constants) -> None:
         """After each step (the last callback): stop on SIGINT/SIGTERM with a checkpoint, and
@@ -250,6 +253,9 @@ class Driver:
                          "kinetic_energy_per_mass_J_per_kg": history[-1][1],
                          "threshold_J_per_kg": settling.kinetic_energy,
                          "history": [[round(t, 6), e] for t, e in history]}
+        log.debug("settling ended at t = %.6g s, step %d: %s (kinetic energy %.3g J/kg, threshold %.3g)",
+                  state.time, state.step, "settled" if self.settling["settled"] else "not settled",
+                  history[-1][1], settling.kinetic_energy)
         state.time = 0.0
         state.stop_requested = False
         self.stage = "discharge"
@@ -276,9 +282,20 @@ class Driver:
             self.writer.write(state.time, state.particles)
 
     def execute(self, folder: OutputFolder) -> "RunResult":
-        """Run the remaining stages, write run.json, move the output into place."""
+        """Run the remaining stages, write run.json, move the output into place. The run's log
+        is written in the work folder (it moves with the output) until the move."""
+        with logs.log_to_file(self.work):
+            status, message, metadata = self._execute(folder)
+        where = folder.commit(status == "complete")
+        return RunResult(where, status, message, self.state.step, self.state.time, metadata["wall_seconds"], metadata)
+
+    def _execute(self, folder: OutputFolder) -> tuple[str, str, dict]:
         status, message = "complete", ""
-        state = self.state
+        state, info = self.state, self.info
+        log.debug("%s (%s): %d particles (%d fluid, %d wall, %d ghost), l0 = %g m, %s stage from t = %.6g s "
+                  "to %g s, %d thread(s), writing %s", self.scene.name, self.scene.source, info.total, info.fluid,
+                  info.wall, info.ghost, self.constants.l0, self.stage, state.time, self.end_time,
+                  numba.get_num_threads(), self.work)
         try:
             with self.interrupts:
                 if self.stage == "settling":
@@ -300,8 +317,9 @@ class Driver:
         write_json(self.work / "run.json", metadata)
         if status == "complete":
             (self.work / checkpoint.CHECKPOINT_FILE).unlink(missing_ok=True)
-        where = folder.commit(status == "complete")
-        return RunResult(where, status, message, state.step, state.time, wall, metadata)
+        log.debug("run %s at step %d, t = %.6g s, %.1f s of wall time%s", status, state.step, state.time, wall,
+                  f": {message}" if message else "")
+        return status, message, metadata
 
     def extra_metadata(self, status: str) -> dict:
         """What run.json says beyond the run's statistics: settling, fingerprints, resumptions,
