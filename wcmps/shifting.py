@@ -20,8 +20,11 @@ grad_i W(r_ij) = 3 (1 - r/re)^2 / re * r_ij / r for Eq. 4's kernel (r_ij = r_j -
 ghost particles count as neighbours, so a wall repels as the bulk does). A shift is capped at
 ``MAX_SHIFT`` l0 per step. Particles of the free-surface layer (n_i <= beta n0, where Eq. 19
 sets p = 0) are not shifted: there grad C is the missing half of the neighbourhood, and shifting
-down it would spray the surface outwards (Lind et al. shift them along the surface only; we
-leave them, a stated simplification). The velocity is not re-interpolated to the new position:
+down it would spray the surface outwards. Particles within re of that layer shift along the
+surface only (the component of delta r along the surface's normal, the summed grad C of the
+surface particles within re, is dropped, as Lind et al. do near a free surface): their kernels are truncated too, and a full shift pushed them outwards, dilating
+the layer under the surface (measured, validation/bagnold.py: without this the incline's steady
+speed rose with A, 0.59 / 0.61 / 0.65 m/s at A = 0.5 / 0.75 / 1, its top layers 16 % fast). The velocity is not re-interpolated to the new position:
 the shift is a fraction of the step's own displacement (|delta r| <= A l0 |grad C| |u| dt, and
 l0 |grad C| is 0.1-0.3 in a disordered bulk), so the momentum it carries across a shear layer
 is that fraction of one step's advection.
@@ -64,10 +67,33 @@ def concentration_gradient(position, offsets, neighbours, re, n0, start, stop, o
 
 
 @njit(parallel=True, cache=True)
-def shift(position, velocity, number_density, gradient, n0, beta, coefficient, l0, dt, start, stop):
+def surface_normals(position, kind, number_density, gradient, offsets, neighbours, re, n0, beta, start, stop, out,
+                    period=0.0):
+    """The free-surface direction seen by each fluid particle within re of the surface layer:
+    out[i] = sum of grad C_j over its fluid neighbours j of that layer (n_j <= beta n0, Eq. 19's
+    surface particles), whose grad C points into the material; (0, 0) away from the surface.
+    gradient: (N, 2) grad C (``concentration_gradient``); out: (N, 2), not normalised."""
+    for i in prange(start, stop):
+        nx = 0.0
+        ny = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            if kind[j] == 0 and number_density[j] <= beta * n0:
+                dx = pair_dx(position, i, j, period)
+                dy = position[j, 1] - position[i, 1]
+                if dx * dx + dy * dy < re * re:
+                    nx += gradient[j, 0]
+                    ny += gradient[j, 1]
+        out[i, 0] = nx
+        out[i, 1] = ny
+
+
+@njit(parallel=True, cache=True)
+def shift(position, velocity, number_density, gradient, normal, n0, beta, coefficient, l0, dt, start, stop):
     """delta r_i = -A l0 |u_i| dt grad C_i, capped at MAX_SHIFT l0, for fluid particles outside
-    the free-surface layer (n_i > beta n0). position: (N, 2), moved in place; gradient: (N, 2),
-    1/m; coefficient: A (dimensionless)."""
+    the free-surface layer (n_i > beta n0); within re of that layer (normal_i != 0, from
+    ``surface_normals``) only its component along the surface, normal_i's part removed.
+    position: (N, 2), moved in place; gradient, normal: (N, 2), 1/m; coefficient: A."""
     cap = MAX_SHIFT * l0
     for i in prange(start, stop):
         if number_density[i] <= beta * n0:
@@ -75,6 +101,13 @@ def shift(position, velocity, number_density, gradient, n0, beta, coefficient, l
         speed = math.sqrt(velocity[i, 0] ** 2 + velocity[i, 1] ** 2)
         sx = -coefficient * l0 * speed * dt * gradient[i, 0]
         sy = -coefficient * l0 * speed * dt * gradient[i, 1]
+        norm2 = normal[i, 0] ** 2 + normal[i, 1] ** 2
+        if norm2 > 0.0:
+            # drop the shift's part normal to the surface: the truncated kernels under a free
+            # surface would push the layer outwards (Lind et al. 2012 shift along it only there)
+            along = (sx * normal[i, 0] + sy * normal[i, 1]) / norm2
+            sx -= along * normal[i, 0]
+            sy -= along * normal[i, 1]
         length = math.sqrt(sx * sx + sy * sy)
         if length > cap:
             sx *= cap / length
@@ -83,11 +116,15 @@ def shift(position, velocity, number_density, gradient, n0, beta, coefficient, l
         position[i, 1] += sy
 
 
-def apply(position: np.ndarray, velocity: np.ndarray, number_density: np.ndarray, offsets: np.ndarray,
-          neighbours: np.ndarray, re: float, n0: float, beta: float, coefficient: float, l0: float, dt: float,
-          start: int, period: float = 0.0) -> None:
-    """One shifting pass over the fluid particles [start, N) (module docstring); in place."""
+def apply(position: np.ndarray, velocity: np.ndarray, number_density: np.ndarray, kind: np.ndarray,
+          offsets: np.ndarray, neighbours: np.ndarray, re: float, n0: float, beta: float, coefficient: float,
+          l0: float, dt: float, start: int, period: float = 0.0) -> None:
+    """One shifting pass over the fluid particles [start, N) (module docstring); in place.
+    kind: (N,) particle kinds (0 fluid)."""
     stop = position.shape[0]
     gradient = np.zeros((stop, 2))
     concentration_gradient(position, offsets, neighbours, re, n0, start, stop, gradient, period)
-    shift(position, velocity, number_density, gradient, n0, beta, coefficient, l0, dt, start, stop)
+    normal = np.zeros((stop, 2))
+    surface_normals(position, kind, number_density, gradient, offsets, neighbours, re, n0, beta, start, stop, normal,
+                    period)
+    shift(position, velocity, number_density, gradient, normal, n0, beta, coefficient, l0, dt, start, stop)

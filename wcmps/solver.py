@@ -429,8 +429,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     if c.front_back_coefficient > 0:
         boundaries.front_back_friction(p.position, p.velocity, mech, c.front_back_coefficient, dt, start, stop)
     if c.shifting_coefficient > 0:
-        shifting.apply(p.position, p.velocity, p.number_density, nl.offsets, nl.neighbours, c.re, c.n0, c.beta,
-                       c.shifting_coefficient, c.l0, dt, start, c.period)
+        shifting.apply(p.position, p.velocity, p.number_density, p.kind, nl.offsets, nl.neighbours, c.re, c.n0,
+                       c.beta, c.shifting_coefficient, c.l0, dt, start, c.period)
     corrections, through = boundaries.cross_walls(before, p.position[start:], velocity, c.container, c.walls,
                                                   c.boundary_thickness, c.orifice, state.orifice_open,
                                                   0.5 * c.l0)

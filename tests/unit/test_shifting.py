@@ -26,7 +26,8 @@ def _shifted(position, speed=1.0, dt=1e-4, coefficient=2.0, beta=0.97):
     nl, density = _setup(position)
     moved = position.copy()
     velocity = np.tile([speed, 0.0], (position.shape[0], 1))
-    shifting.apply(moved, velocity, density, nl.offsets, nl.neighbours, RE, N0, beta, coefficient, L0, dt, 0)
+    kind = np.zeros(position.shape[0], np.int8)
+    shifting.apply(moved, velocity, density, kind, nl.offsets, nl.neighbours, RE, N0, beta, coefficient, L0, dt, 0)
     return moved, density
 
 
@@ -42,7 +43,9 @@ def test_a_displaced_particle_moves_back_towards_its_lattice_site():
     position = lattice(SIDE, SIDE, L0)
     centre = int(np.argmin(np.linalg.norm(position - position.mean(axis=0), axis=1)))
     site = position[centre].copy()
-    position[centre] += [0.3 * L0, 0.1 * L0]  # crowding its right-hand neighbour
+    # crowding its right-hand neighbour; by little enough (as in a weakly compressible flow, where n
+    # stays within about 1 % of n0) that no neighbour drops to the surface layer's n <= beta n0
+    position[centre] += [0.1 * L0, 0.05 * L0]
     moved, _ = _shifted(position)
     before = np.linalg.norm(position[centre] - site)
     after = np.linalg.norm(moved[centre] - site)
@@ -59,3 +62,26 @@ def test_the_free_surface_layer_is_not_shifted_and_the_shift_is_capped():
     assert np.array_equal(moved[surface], position[surface])
     length = np.linalg.norm(moved - position, axis=1)
     assert length.max() == pytest.approx(shifting.MAX_SHIFT * L0, rel=1e-9)
+
+
+def test_particles_under_the_free_surface_shift_along_it_only():
+    """Within re of the surface layer a particle's shift loses its part along the surface normal
+    (Lind et al. 2012): the truncated kernels under a flat surface would push it outwards. A
+    particle of the second row of a lattice (n = 0.96 n0 on the lattice at re = 3.1 l0), displaced
+    0.2 l0 sideways, which lifts its n above beta n0: it moves back sideways, and not up, where the
+    plain Fickian shift (its own -grad C) has an upward part of more than 10 % of it."""
+    position = lattice(SIDE, SIDE, L0)
+    top = position[:, 1].max()
+    middle = np.abs(position[:, 0] - position[:, 0].mean()) < 0.5 * L0
+    i = int(np.flatnonzero(np.isclose(position[:, 1], top - L0) & middle)[0])
+    position[i] += [0.2 * L0, 0.0]
+    nl, density = _setup(position)
+    assert density[i] > 0.97 * N0  # not a surface particle itself, so it is shifted
+    gradient = np.zeros((position.shape[0], 2))
+    shifting.concentration_gradient(position, nl.offsets, nl.neighbours, RE, N0, 0, position.shape[0], gradient)
+    assert -gradient[i, 1] > 0.1 * abs(gradient[i, 0])  # the plain shift has an upward part
+    moved, _ = _shifted(position)
+    delta = moved[i] - position[i]
+    assert delta[0] < -1e-6 * L0  # back towards its site
+    # nothing along the surface's normal, to the tilt the displaced particle gives its neighbours' grad C
+    assert abs(delta[1]) < 0.05 * abs(delta[0])
