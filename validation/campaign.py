@@ -10,7 +10,8 @@ remote worker's results are gathered into the same report.
 
 Output (OUT, default ``results/campaign``)::
 
-    OUT/cases/<case>/            the wcmps run (vtk/, discharge.csv, run.json) + observables/
+    OUT/wcmps.log                the campaign's log (wcmps.logs): its status lines and results
+    OUT/cases/<case>/            the wcmps run (vtk/, discharge.csv, run.json, wcmps.log) + observables/
     OUT/report/                  report.md, report.html (self-contained), *.png + *.pdf,
                                  metrics.csv (NRMSE per case, observable, time),
                                  cases.csv (run times and mean NRMSE per case),
@@ -41,6 +42,7 @@ address that is no scheduler) is refused with a ValidationError, one line, befor
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import re
@@ -56,6 +58,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from wcmps import __version__ as wcmps_version
+from wcmps import logs
 from wcmps.simulate import json_safe
 
 from . import ValidationError
@@ -67,6 +70,8 @@ CASE_DIR = Path(__file__).resolve().parent / "cases" / "silo"
 DEFAULT_SCENE = CASE_DIR / "scene.toml"
 DEFAULT_REFERENCE = CASE_DIR / "reference"
 DEFAULT_OUT = Path("results/campaign")
+
+log = logs.logger.getChild("campaign")  # its terminal lines read "campaign: ..."
 
 
 @dataclass(frozen=True)
@@ -406,8 +411,8 @@ def run_case(case: Case, run_dir: str, grid, kernel_width: float, plan: obs.Plan
 
 
 def _say(progress: bool, text: str) -> None:
-    if progress:
-        print(f"campaign: {text}", file=sys.stderr, flush=True)
+    """A status line: on stderr unless the campaign is quiet, in the log file always."""
+    log.info("%s", text, extra=None if progress else logs.FILE_ONLY)
 
 
 def _outcome_line(outcome: CaseOutcome) -> str:
@@ -435,6 +440,8 @@ def _worker_signals() -> None:
     from wcmps.checkpoint import remember_signals
 
     remember_signals()
+    # the worker's records go to the case's own wcmps.log (it has no terminal handler)
+    logging.getLogger(logs.LOGGER_NAME).setLevel(logging.DEBUG)
 
 
 def _collect(future, job: tuple) -> CaseOutcome:
@@ -669,28 +676,29 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
             client.close()
         raise
     try:
-        final, staging = out / "report", out / "report.partial"
-        jobs = [(case, str(out / "cases" / case.name), reference.grid, reference.kernel_width, plan, window)
-                for case in cases if case.name in scenes]
-        started = time.perf_counter()
-        ran, executor = execute(jobs, scheduler, workers, threads, progress, rerun, client)
-        by_name = {outcome.case.name: outcome for outcome in ran}
-        outcomes = [by_name.get(case.name) or CaseOutcome(case, "refused", refused[case.name], "")
-                    for case in cases]
+        with logs.log_to_file(out):  # OUT/wcmps.log: everything the campaign says from here on
+            final, staging = out / "report", out / "report.partial"
+            jobs = [(case, str(out / "cases" / case.name), reference.grid, reference.kernel_width, plan, window)
+                    for case in cases if case.name in scenes]
+            started = time.perf_counter()
+            ran, executor = execute(jobs, scheduler, workers, threads, progress, rerun, client)
+            by_name = {outcome.case.name: outcome for outcome in ran}
+            outcomes = [by_name.get(case.name) or CaseOutcome(case, "refused", refused[case.name], "")
+                        for case in cases]
 
-        context = {"study": study, "study_label": STUDIES[study].label if study else None,
-                   "reference": str(reference.folder), "reference_wall_seconds": reference.metadata.get("wall_time_s"),
-                   "reference_ranks": reference.metadata.get("ranks"), "reference_depth_m": reference.depth,
-                   "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
-                   "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,
-                   "campaign_wall_seconds": time.perf_counter() - started, "executor": executor,
-                   "command": " ".join(sys.argv) if sys.argv else "",
-                   # the versions behind the numbers, for the report (None: not recorded)
-                   "wcmps_version": wcmps_version, "liggghts_version": reference.metadata.get("liggghts_version")}
-        # a report.partial left by an earlier campaign that failed while writing it is ours to replace
-        shutil.rmtree(staging, ignore_errors=True)
-        scores = write_report_folder(staging, reference_observed, outcomes, context)
-        _swap_in(staging, final)
+            context = {"study": study, "study_label": STUDIES[study].label if study else None,
+                       "reference": str(reference.folder), "reference_wall_seconds": reference.metadata.get("wall_time_s"),
+                       "reference_ranks": reference.metadata.get("ranks"), "reference_depth_m": reference.depth,
+                       "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
+                       "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,
+                       "campaign_wall_seconds": time.perf_counter() - started, "executor": executor,
+                       "command": " ".join(sys.argv) if sys.argv else "",
+                       # the versions behind the numbers, for the report (None: not recorded)
+                       "wcmps_version": wcmps_version, "liggghts_version": reference.metadata.get("liggghts_version")}
+            # a report.partial left by an earlier campaign that failed while writing it is ours to replace
+            shutil.rmtree(staging, ignore_errors=True)
+            scores = write_report_folder(staging, reference_observed, outcomes, context)
+            _swap_in(staging, final)
     finally:
         folder.release()
     return CampaignResult(report_dir=final, outcomes=outcomes, scores=scores)
@@ -924,10 +932,12 @@ def _depth_cli(args) -> int:
                                 band=args.band or obs.DEFAULT_BAND, progress=not args.quiet,
                                 rerun=getattr(args, "rerun", False))
     except CampaignInterrupted as stop:
-        print(f"campaign {stop}: run the same command again to continue", file=sys.stderr)
+        with logs.log_to_file(args.out):
+            log.warning("%s: run the same command again to continue", stop, extra=logs.PLAIN)
         return 130
-    print(study.summary.to_string(index=False))
-    print(f"summary: {study.summary_path}")
+    with logs.log_to_file(args.out):  # beside depth_summary.md; each reference's campaign has its own
+        logs.result(study.summary.to_string(index=False), log=log)
+        logs.result(f"summary: {study.summary_path}", log=log)
     return 0 if (study.summary["status"] == "complete").any() else 3
 
 
@@ -962,16 +972,19 @@ def campaign_cli(args) -> int:
                               velocity_time=args.velocity_time, progress=not args.quiet,
                               rerun=getattr(args, "rerun", False))
     except CampaignInterrupted as stop:
-        for outcome in stop.outcomes:
-            print(f"  {_outcome_line(outcome)}")
-        print(f"campaign {stop}: no report written (an older one is kept); run the same command again to "
-              "continue (finished cases are reused, interrupted ones resumed)", file=sys.stderr)
+        with logs.log_to_file(args.out):
+            for outcome in stop.outcomes:
+                logs.result(_outcome_line(outcome), prefix="  ", log=log)
+            log.warning("%s: no report written (an older one is kept); run the same command again to continue "
+                        "(finished cases are reused, interrupted ones resumed)", stop, extra=logs.PLAIN)
         return 130
     complete = [o for o in result.outcomes if o.status == "complete"]
-    for outcome in result.outcomes:
-        print(f"  {_outcome_line(outcome)}")
-    for row in result.scores:
-        if row["observable"] == "surface" and len(complete) == 1:
-            print(f"  surface at t = {row['time_s']:g} s: NRMSE {100 * row['nrmse']:.1f} % ({row['reading']})")
-    print(f"report: {result.report_dir / 'report.md'} and report.html")
+    with logs.log_to_file(args.out):  # the results on stdout, and in OUT/wcmps.log after the campaign's lines
+        for outcome in result.outcomes:
+            logs.result(_outcome_line(outcome), prefix="  ", log=log)
+        for row in result.scores:
+            if row["observable"] == "surface" and len(complete) == 1:
+                logs.result(f"surface at t = {row['time_s']:g} s: NRMSE {100 * row['nrmse']:.1f} % "
+                            f"({row['reading']})", prefix="  ", log=log)
+        logs.result(f"report: {result.report_dir / 'report.md'} and report.html", log=log)
     return 0 if complete else 3

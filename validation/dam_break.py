@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wcmps import logs
+
 CASE_DIR = Path(__file__).resolve().parent / "cases" / "dam_break"
 DATA_FILE = CASE_DIR / "martin_moyce_1952.csv"
 SCENE_FILE = CASE_DIR / "scene.toml"
@@ -184,10 +186,13 @@ def validate_dam_break_cli(args) -> int:
 
     scene = scene_module.load(args.scene or SCENE_FILE)
     summary = validate(scene, Path(args.out), show_progress=not args.quiet)
-    print(f"dam break: {summary['particles']['fluid']} fluid particles, {summary['steps']} steps, "
-          f"{summary['wall_seconds']:.1f} s wall time")
-    for case, c in summary["comparisons"].items():
-        print(f"  surge front vs Martin & Moyce {case}: mean relative error {100 * c['mean_relative_error']:.1f} % "
-              f"over {c['points']} points (max {100 * (c['max_relative_error'] or 0):.1f} %)")
-    print(f"  results: {args.out}/summary.json, front.png (.pdf), front.csv, vtk/particles.pvd")
+    with logs.log_to_file(args.out):  # after the run's own lines in OUT/wcmps.log
+        logs.result(f"dam break: {summary['particles']['fluid']} fluid particles, {summary['steps']} steps, "
+                    f"{summary['wall_seconds']:.1f} s wall time")
+        for case, c in summary["comparisons"].items():
+            logs.result(f"surge front vs Martin & Moyce {case}: mean relative error "
+                        f"{100 * c['mean_relative_error']:.1f} % over {c['points']} points "
+                        f"(max {100 * (c['max_relative_error'] or 0):.1f} %)", prefix="  ")
+        logs.result(f"results: {args.out}/summary.json, front.png (.pdf), front.csv, vtk/particles.pvd, wcmps.log",
+                    prefix="  ")
     return 0

@@ -208,7 +208,15 @@ def test_validate_silo_is_the_default_campaign(tiny_scene, self_reference, tmp_p
     assert code == 0
     rows = read_csv(tmp_path / "report" / "metrics.csv")
     assert {float(r["time_s"]) for r in rows if r["observable"] == "surface"} == {0.05}
-    assert "surface at t = 0.05 s: NRMSE" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert "surface at t = 0.05 s: NRMSE" in printed.out
+    # OUT/wcmps.log: the campaign's status lines (quiet on the terminal) and its results
+    log = (tmp_path / "wcmps.log").read_text()
+    assert "INFO wcmps.campaign: 1 case(s) on 1 local process(es), 1 thread(s) each" in log
+    assert "INFO wcmps.campaign: silo: complete in " in log and "INFO wcmps.campaign: report: " in log
+    assert "campaign:" not in printed.err
+    # the case's run, in its worker, has its own log
+    assert "DEBUG wcmps: run complete at step" in (tmp_path / "cases" / "silo" / "wcmps.log").read_text()
 
 
 # ------------------------------------------------------------------ bad input
