@@ -49,6 +49,9 @@ class _Bar(tqdm):
 
     def display(self, msg=None, pos=None):
         if not self._lines:
+            if self.nrows is not None and self.nrows < 1:
+                # a terminal that reports no height (0 rows: a pty nobody sized) would hide the bar
+                self.nrows = None
             return super().display(msg, pos)
         if msg is not None:  # tqdm clearing the line: nothing to clear in a log
             return False

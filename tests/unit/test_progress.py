@@ -4,6 +4,9 @@ in place and ended on close; the line says the simulated time and the step; no e
 is left before it rests on warmup seconds, and a stall that has left the window does not count."""
 
 import io
+import os
+import select
+import struct
 
 import pytest
 
@@ -74,6 +77,40 @@ def test_a_terminal_line_is_redrawn_in_place_and_ended_on_close(clock):
     draws = [part for part in text.split("\r") if part.strip()]
     assert 15 <= len(draws) <= 19, len(draws)
     assert draws[-1].startswith("silo ") and "t = 0.0400/1 s" in draws[-1] and "step 400," in draws[-1]
+
+
+def sized_terminal(columns: int, rows: int):
+    """A pseudo-terminal of that size: (the stream to write to, a function that reads what came)."""
+    fcntl = pytest.importorskip("fcntl")
+    termios = pytest.importorskip("termios")
+    master, slave = os.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, columns, 0, 0))
+    stream = os.fdopen(slave, "w", encoding="utf-8")
+
+    def read() -> str:
+        stream.flush()
+        chunks = []
+        while select.select([master], [], [], 0.2)[0]:
+            chunks.append(os.read(master, 65536))
+        return b"".join(chunks).decode("utf-8")
+
+    return stream, read
+
+
+@pytest.mark.parametrize("rows", [40, 0])  # 0: a terminal that reports no height (an unsized pty)
+def test_a_terminal_line_fits_the_terminal_width(clock, rows):
+    stream, read = sized_terminal(61, rows)
+    try:
+        bar = Progress(1.0, label="silo ", stream=stream)
+        updates(bar, clock, 100, 0.01)
+        bar.close()
+        draws = [part.strip() for part in read().split("\r") if part.strip()]
+    finally:
+        stream.close()
+    assert len(draws) >= 3
+    # tqdm fits the line to the width (one column spare): the bar shrinks, then the postfix is cut
+    assert all(draw.startswith("silo ") and len(draw) <= 60 for draw in draws), draws
+    assert "t = 0.0100/1 s" in draws[-1]
 
 
 def test_no_estimate_before_warmup_and_a_sane_one_after_a_compiling_start(clock):
