@@ -32,7 +32,7 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
-from wcmps import geometry, scene as scene_module, solver
+from wcmps import geometry, rheology, scene as scene_module, solver
 from wcmps.errors import SimulationError
 
 G = 9.81
@@ -82,63 +82,26 @@ def continuum_transient(theta_deg: float, depth: float = 0.04, times: np.ndarray
     theta = math.radians(theta_deg)
     times = np.arange(0.0, 7.01, 0.25) if times is None else np.asarray(times, dtype=float)
     rho, h = material["density"], depth / cells
-    mu_s, mu_2 = math.tan(material["friction_angle"]), math.tan(material["friction_angle_2"])
+    viscosity = rheology.MODELS["mu_i"].bind(material)  # the solver's own law: (||E||, p, out) -> mu_eff
     faces = np.arange(1, cells) * h  # interior faces between cells k-1 and k, z above the bed
-    pressure = rho * G * math.cos(theta) * (depth - faces)
-    bed_pressure = rho * G * math.cos(theta) * depth
+    # the bed face, then the interior faces between cells k-1 and k
+    pressure = rho * G * math.cos(theta) * (depth - np.concatenate([[0.0], faces]))
+    mu = np.empty(cells)
     u = np.zeros(cells)  # cell centres at (k + 1/2) h
-    out, t, step = [], 0.0, 0
+    out, t = [], 0.0
     for target in times:
         while t < target - 1e-12:
-            shear = np.abs(np.diff(u)) / h  # at the interior faces
-            bed_shear = abs(u[0]) / (0.5 * h)
-            mu_face = _regularised_viscosity(shear, pressure, mu_s, mu_2, material)
-            mu_bed = _regularised_viscosity(np.array([bed_shear]), np.array([bed_pressure]), mu_s, mu_2, material)[0]
-            conductance = np.concatenate([[mu_bed / (0.5 * h)], mu_face / h, [0.0]]) * dt / (rho * h)
+            shear = np.concatenate([[abs(u[0]) / (0.5 * h)], np.abs(np.diff(u)) / h])  # gamma_dot at the faces
+            viscosity(0.5 * shear, pressure, mu)  # the law takes ||E|| = gamma_dot / 2
+            conductance = np.concatenate([[mu[0] / (0.5 * h)], mu[1:] / h, [0.0]]) * dt / (rho * h)
             bands = np.zeros((3, cells))
             bands[1] = 1.0 + conductance[:-1] + conductance[1:]
             bands[0, 1:] = -conductance[1:-1]
             bands[2, :-1] = -conductance[1:-1]
             u = solve_banded((1, 1), bands, u + dt * G * math.sin(theta))
             t += dt
-            step += 1
         out.append(float(u.mean()))
     return np.array(out)
-
-
-def _regularised_viscosity(shear_rate: np.ndarray, pressure: np.ndarray, mu_s: float, mu_2: float,
-                           material: dict) -> np.ndarray:
-    """mu_eff (Pa s) of ``wcmps.rheology``'s mu(I) law at shear rates gamma_dot (1/s) and pressures (Pa)."""
-    inertial = shear_rate * material["grain_diameter"] / np.sqrt(pressure / material["solid_density"])
-    mu = mu_s + (mu_2 - mu_s) / (material["i0"] / np.maximum(inertial, 1e-300) + 1.0)
-    with np.errstate(divide="ignore"):
-        viscosity = np.where(shear_rate > 0.0, mu * pressure / np.maximum(shear_rate, 1e-300), np.inf)
-    return np.minimum(viscosity, material["mu_max"])
-
-
-def layer_scene(theta_deg: float, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
-                numerics: dict | None = None, material: dict | None = None):
-    """The periodic incline scene (module docstring); ``numerics`` / ``material`` override keys."""
-    theta = math.radians(theta_deg)
-    width = PERIOD_COLUMNS * l0
-    raw = {
-        "scene": {"name": "bagnold"},
-        "geometry": {"width": width, "height": 2 * depth, "walls": ["bottom"], "periodic": True},
-        "block": [{"x": [0.0, width], "y": [0.0, depth]}],
-        "material": dict(MATERIAL, **(material or {})),
-        "numerics": dict(NUMERICS, l0=l0, end_time=end_time, output_interval=end_time,
-                         gravity=[G * math.sin(theta), -G * math.cos(theta)], **(numerics or {})),
-    }
-    return scene_module.from_dict(raw)
-
-
-def _nearest_neighbour_mean(position: np.ndarray, period: float, l0: float) -> tuple[float, float]:
-    """Mean and smallest distance to the nearest other particle, in l0 (periodic in x)."""
-    wrapped = position.copy()
-    wrapped[:, 0] %= period
-    span = wrapped[:, 1].max() - wrapped[:, 1].min() + 10 * l0
-    distance = cKDTree(wrapped, boxsize=[period, 10 * span]).query(wrapped, k=2)[0][:, 1]
-    return float(distance.mean() / l0), float(distance.min() / l0)
 
 
 def load_shares(state: solver.State, c: solver.Constants, depth: float) -> dict | None:
