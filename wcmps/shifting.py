@@ -21,13 +21,15 @@ ghost particles count as neighbours, so a wall repels as the bulk does). A shift
 ``MAX_SHIFT`` l0 per step. Particles of the free-surface layer (n_i <= beta n0, where Eq. 19
 sets p = 0) are not shifted: there grad C is the missing half of the neighbourhood, and shifting
 down it would spray the surface outwards. Particles within re of that layer shift along the
-surface only (the component of delta r along the surface's normal, the summed grad C of the
-surface particles within re, is dropped, as Lind et al. do near a free surface): their kernels are truncated too, and a full shift pushed them outwards, dilating
-the layer under the surface (measured, validation/bagnold.py: without this the incline's steady
-speed rose with A, 0.59 / 0.61 / 0.65 m/s at A = 0.5 / 0.75 / 1, its top layers 16 % fast). The velocity is not re-interpolated to the new position:
-the shift is a fraction of the step's own displacement (|delta r| <= A l0 |grad C| |u| dt, and
-l0 |grad C| is 0.1-0.3 in a disordered bulk), so the momentum it carries across a shear layer
-is that fraction of one step's advection.
+surface only: the component of delta r along the surface's normal (the summed grad C of the
+surface particles within re) is dropped, as Lind et al. do near a free surface. Their kernels are
+truncated too, and a full shift pushed them outwards, dilating the layer under the surface
+(measured, validation/bagnold.py: without this the incline's steady speed rose with A, 0.59 /
+0.61 / 0.65 m/s at A = 0.5 / 0.75 / 1, its top layers 16 % fast).
+
+The velocity is not re-interpolated to the new position: the shift is a fraction of the step's
+own displacement (|delta r| <= A l0 |grad C| |u| dt, and l0 |grad C| is 0.1-0.3 in a disordered
+bulk), so the momentum it carries across a shear layer is that fraction of one step's advection.
 
 A numerical regularisation of the particle arrangement, not physics: it is a scene option
 (numerics.particle_shifting), off unless a scene asks for it.
