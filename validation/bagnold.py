@@ -104,6 +104,31 @@ def continuum_transient(theta_deg: float, depth: float = 0.04, times: np.ndarray
     return np.array(out)
 
 
+def layer_scene(theta_deg: float, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
+                numerics: dict | None = None, material: dict | None = None):
+    """The periodic incline scene (module docstring); ``numerics`` / ``material`` override keys."""
+    theta = math.radians(theta_deg)
+    width = PERIOD_COLUMNS * l0
+    raw = {
+        "scene": {"name": "bagnold"},
+        "geometry": {"width": width, "height": 2 * depth, "walls": ["bottom"], "periodic": True},
+        "block": [{"x": [0.0, width], "y": [0.0, depth]}],
+        "material": dict(MATERIAL, **(material or {})),
+        "numerics": dict(NUMERICS, l0=l0, end_time=end_time, output_interval=end_time,
+                         gravity=[G * math.sin(theta), -G * math.cos(theta)], **(numerics or {})),
+    }
+    return scene_module.from_dict(raw)
+
+
+def _nearest_neighbour_mean(position: np.ndarray, period: float, l0: float) -> tuple[float, float]:
+    """Mean and smallest distance to the nearest other particle, in l0 (periodic in x)."""
+    wrapped = position.copy()
+    wrapped[:, 0] %= period
+    span = wrapped[:, 1].max() - wrapped[:, 1].min() + 10 * l0
+    distance = cKDTree(wrapped, boxsize=[period, 10 * span]).query(wrapped, k=2)[0][:, 1]
+    return float(distance.mean() / l0), float(distance.min() / l0)
+
+
 def load_shares(state: solver.State, c: solver.Constants, depth: float) -> dict | None:
     """Who holds the layer back: the mean down-slope acceleration of the fluid particles from the
     last step's viscous solve and from the pressure-gradient term, each over g sin(theta)

@@ -55,3 +55,15 @@ def test_the_continuum_transient_converges_to_the_flow_rule_and_in_its_grid():
     fine = bagnold.continuum_transient(theta, times=times, cells=100, dt=4e-4)
     assert np.abs(coarse - fine).max() < 0.01 * expected, (coarse, fine)
     assert np.all(np.diff(fine) > 0)  # from rest, the layer only accelerates towards the flow rule
+
+
+def test_the_incline_scene_runs_and_slides_no_faster_than_without_friction():
+    """measure() builds the periodic layer and runs it (a shallow one, 0.05 s): no failure, the
+    history is recorded, and the mean down-slope speed lies between rest and the frictionless
+    slide g sin(theta) t, which no frictional layer can pass."""
+    theta_deg, end_time = 25.0, 0.05
+    result = bagnold.measure(theta_deg, depth=0.01, l0=0.002, end_time=end_time, sample=0.025)
+    assert result["failure"] is None
+    assert len(result["history"]) >= 2
+    slide = bagnold.G * math.sin(math.radians(theta_deg)) * end_time
+    assert -1e-3 * slide <= result["mean_speed_m_per_s"] <= slide
