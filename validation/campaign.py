@@ -131,13 +131,17 @@ RHEOLOGY_VARIANTS = {
 # scene's. "mps" is the scene as it is (Eq. 15's strain rate, no shifting); "corrected" the
 # first-order consistent strain rate (numerics.strain_rate_operator); "shifted" Fickian particle
 # shifting with A = 0.5 (wcmps.shifting; the coefficient at which the periodic mu(I) incline of
-# validation.bagnold holds a steady flow, where A = 2 sets the layer bouncing); both together.
+# validation.bagnold holds a steady flow, where A = 2 sets the layer bouncing); both together;
+# "stress" the viscous force as the divergence of each particle's own stress with its hourglass
+# term (numerics.viscous_form, wcmps.stress_divergence), without and with the shifting.
 SHIFTING = {"numerics.particle_shifting": "fickian", "numerics.shifting_coefficient": 0.5}
 OPERATOR_VARIANTS = {
     "mps": {},
     "corrected": {"numerics.strain_rate_operator": "corrected"},
     "shifted": dict(SHIFTING),
     "corrected_shifted": {"numerics.strain_rate_operator": "corrected", **SHIFTING},
+    "stress": {"numerics.viscous_form": "stress"},
+    "stress_shifted": {"numerics.viscous_form": "stress", **SHIFTING},
 }
 
 

@@ -151,3 +151,45 @@ def max_displacement(position, reference_positions, start):
         dy = position[i, 1] - reference_positions[i, 1]
         best[i] = dx * dx + dy * dy
     return np.sqrt(best.max()) if n > 0 else 0.0
+
+
+@njit(cache=True)
+def _count_nonzero(coefficient, offsets, start, stop, counts):
+    for i in range(start, stop):
+        count = 0
+        for k in range(offsets[i], offsets[i + 1]):
+            if coefficient[k] != 0.0:
+                count += 1
+        counts[i + 1] = count
+
+
+@njit(parallel=True, cache=True)
+def _fill_compact(coefficient, offsets, neighbours, start, stop, compact_offsets, compact_neighbours,
+                  compact_coefficient):
+    for i in prange(start, stop):
+        slot = compact_offsets[i]
+        for k in range(offsets[i], offsets[i + 1]):
+            if coefficient[k] != 0.0:
+                compact_neighbours[slot] = neighbours[k]
+                compact_coefficient[slot] = coefficient[k]
+                slot += 1
+
+
+def compact_pairs(coefficient: np.ndarray, offsets: np.ndarray, neighbours: np.ndarray,
+                  start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The entries of a per-pair array ``coefficient`` (along the CSR list) that are nonzero, as a
+    CSR list of their own: (offsets (N+1,), neighbours, coefficient); rows below start are empty.
+
+    The Verlet list carries a skin (pairs beyond re) and, for some operators, neighbours whose
+    coupling goes elsewhere (the boundary ones of the implicit viscous solve, wcmps.viscous); a
+    solver that applies an operator tens of times per step drops those entries once and saves
+    their loads on every product."""
+    n = offsets.shape[0] - 1
+    counts = np.zeros(n + 1, dtype=np.int64)
+    _count_nonzero(coefficient, offsets, start, n, counts)
+    compact_offsets = np.cumsum(counts)
+    compact_neighbours = np.empty(compact_offsets[-1], dtype=neighbours.dtype)
+    compact_coefficient = np.empty(compact_offsets[-1])
+    _fill_compact(coefficient, offsets, neighbours, start, n, compact_offsets, compact_neighbours,
+                  compact_coefficient)
+    return compact_offsets, compact_neighbours, compact_coefficient

@@ -158,6 +158,13 @@ NUMERICS_SCHEMA = {
                                     "for a linear field on the lattice only); corrected = renormalised by each "
                                     "particle's own moment matrix sum r r W / r^2, exact for a linear field on "
                                     "any particle set (Randles & Libersky 1996; Khayyer & Gotoh's corrective matrix)"),
+    "viscous_form": Key("str", default="laplacian", choices=("laplacian", "stress"),
+                        doc="the viscous force: laplacian = Eq. 18, sum_j c_ij (u_j - u_i) with a pair viscosity "
+                            "(div(mu grad u)); stress = the divergence of each particle's own stress 2 mu_i dev E_i, "
+                            "as minus the transpose of the Eq. 15 gradient (wcmps.stress_divergence)"),
+    "hourglass_coefficient": Key("float", default=1.0, low=0.0, high=100.0,
+                                 doc="viscous_form = \"stress\": kappa of the term that damps the velocity modes the MPS "
+                                     "gradient does not see (checkerboard); 1 = Eq. 18's damping of them (dimensionless)"),
     "pair_viscosity": Key("str", default="arithmetic", choices=("harmonic", "arithmetic"),
                           doc="viscosity of a particle pair in Eq. 18: harmonic = 2 mu_i mu_j/(mu_i + mu_j) (the paper); "
                               "arithmetic = (mu_i + mu_j)/2, the pair force of the mean of the two stresses"),
@@ -245,6 +252,8 @@ class Numerics:
     pressure_splitting: str = "incremental"
     strain_rate_invariant: str = "deviatoric"
     pair_viscosity: str = "arithmetic"
+    viscous_form: str = "laplacian"
+    hourglass_coefficient: float = 1.0
     strain_rate_operator: str = "mps"
     particle_shifting: str = "none"
     shifting_coefficient: float = 2.0

@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import boundaries, eos, neighbours, operators, rheology, shifting, viscous
+from . import boundaries, eos, neighbours, operators, rheology, shifting, stress_divergence, viscous
 from .errors import SceneError, SimulationError
 from .geometry import boundary_rows
 from .kernel import lattice_constants
@@ -71,6 +71,8 @@ class Constants:
     corrected_strain_rate: bool = False  # numerics.strain_rate_operator = "corrected"
     shifting_coefficient: float = 0.0  # A of numerics.particle_shifting = "fickian"; 0 = no shifting
     period: float = 0.0  # m, the x period of a geometry.periodic scene (its width); 0 = not periodic
+    stress_form: bool = False  # numerics.viscous_form = "stress" (wcmps.stress_divergence); False = Eq. 18
+    hourglass_coefficient: float = 1.0  # numerics.hourglass_coefficient, kappa of Eq. SD3
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -102,6 +104,7 @@ class Constants:
             period=scene.geometry.width if scene.geometry.periodic else 0.0,
             corrected_strain_rate=num.strain_rate_operator == "corrected",
             shifting_coefficient=num.shifting_coefficient if num.particle_shifting == "fickian" else 0.0,
+            stress_form=num.viscous_form == "stress", hourglass_coefficient=num.hourglass_coefficient,
         )
 
     @property
@@ -319,6 +322,18 @@ def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, w
     return mech
 
 
+def stress_geometry(p: Particles, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray,
+                    stick: np.ndarray) -> stress_divergence.StressGeometry | None:
+    """The per-step arrays of the stress-form viscous term (numerics.viscous_form = "stress",
+    ``wcmps.stress_divergence``) at the current positions and wall factors; None for Eq. 18 alone."""
+    if not c.stress_form:
+        return None
+    return stress_divergence.geometry(p.position, p.viscosity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
+                                      nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION,
+                                      p.first_fluid, c.corrected_strain_rate, c.hourglass_coefficient,
+                                      c.pair_viscosity, c.period)
+
+
 def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray,
                            stick: np.ndarray, guess: np.ndarray, dt: float) -> tuple[np.ndarray, int]:
     """Eq. 18 solved by CG for the new velocity (N, 2), the state's velocity being the right-hand
@@ -340,7 +355,8 @@ def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourL
         solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
                                            stick, c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re,
                                            c.viscous_scale, dt / c.rho0, p.first_fluid, c.implicit_tolerance,
-                                           c.implicit_max_iterations, c.pair_viscosity, c.period)
+                                           c.implicit_max_iterations, c.pair_viscosity, c.period,
+                                           stress_geometry(p, c, nl, is_fluid, stick))
         total_iterations += iterations
     return solved, total_iterations
 
@@ -379,7 +395,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
 
     force = np.zeros((p.count, 2))
-    if not c.implicit_viscosity:
+    if not c.implicit_viscosity and c.stress_form:
+        force = stress_divergence.force(p.velocity, p.viscosity, stress_geometry(p, c, nl, is_fluid, stick), start)
+    elif not c.implicit_viscosity:
         operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
                                 nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,
                                 c.pair_viscosity == "arithmetic", force, c.period)

@@ -28,7 +28,9 @@ from numba import njit, prange
 from .errors import SimulationError
 from .kernel import pair_dx, weight
 from .boundaries import wall_factors
+from .neighbours import compact_pairs
 from .operators import pair_mean_viscosity
+from .stress_divergence import StressGeometry, apply_operator, operator_diagonal
 
 
 @njit(parallel=True, cache=True)
@@ -67,46 +69,6 @@ def pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max
         diagonal[i, 1] = total_y
 
 
-@njit(cache=True)
-def _count_nonzero(coefficient, offsets, start, stop, counts):
-    for i in range(start, stop):
-        count = 0
-        for k in range(offsets[i], offsets[i + 1]):
-            if coefficient[k] != 0.0:
-                count += 1
-        counts[i + 1] = count
-
-
-@njit(parallel=True, cache=True)
-def _fill_compact(coefficient, offsets, neighbours, start, stop, compact_offsets, compact_neighbours,
-                  compact_coefficient):
-    for i in prange(start, stop):
-        slot = compact_offsets[i]
-        for k in range(offsets[i], offsets[i + 1]):
-            if coefficient[k] != 0.0:
-                compact_neighbours[slot] = neighbours[k]
-                compact_coefficient[slot] = coefficient[k]
-                slot += 1
-
-
-def compact_pairs(coefficient: np.ndarray, offsets: np.ndarray, neighbours: np.ndarray,
-                  start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The nonzero c_ij only, as a CSR list of their own: (offsets (N+1,), neighbours, coefficient).
-
-    The Verlet list carries a skin (pairs beyond re, c_ij = 0) and the boundary neighbours (whose
-    coupling is in the diagonal); CG applies the matrix tens of times per step, so dropping those
-    entries once per solve saves their loads on every product."""
-    n = offsets.shape[0] - 1
-    counts = np.zeros(n + 1, dtype=np.int64)
-    _count_nonzero(coefficient, offsets, start, n, counts)
-    compact_offsets = np.cumsum(counts)
-    compact_neighbours = np.empty(compact_offsets[-1], dtype=neighbours.dtype)
-    compact_coefficient = np.empty(compact_offsets[-1])
-    _fill_compact(coefficient, offsets, neighbours, start, n, compact_offsets, compact_neighbours,
-                  compact_coefficient)
-    return compact_offsets, compact_neighbours, compact_coefficient
-
-
 @njit(parallel=True, cache=True)
 def apply_matrix(vector, coefficient, diagonal, offsets, neighbours, factor, start, stop, out):
     """out_i,c = v_i,c + factor (D_c,ii v_i,c - sum_j c_ij v_j,c) for start <= i < stop; vector, out,
@@ -123,6 +85,17 @@ def apply_matrix(vector, coefficient, diagonal, offsets, neighbours, factor, sta
             sy += c * vector[j, 1]
         out[i, 0] = vector[i, 0] + factor * (diagonal[i, 0] * vector[i, 0] - sx)
         out[i, 1] = vector[i, 1] + factor * (diagonal[i, 1] * vector[i, 1] - sy)
+
+
+@njit(parallel=True, cache=True)
+def apply_stress_form(vector, viscosity, shape, work, factor, start, stop, out):
+    """out = v + factor K v for rows [start, stop): the matrix of numerics.viscous_form = "stress",
+    K = ``stress_divergence.apply_operator`` (shape: ``StressGeometry.as_tuple()``; work: its
+    scratch arrays)."""
+    apply_operator(vector, viscosity, shape, work, start, stop, out)
+    for i in prange(start, stop):
+        out[i, 0] = vector[i, 0] + factor * out[i, 0]
+        out[i, 1] = vector[i, 1] + factor * out[i, 1]
 
 
 @dataclass
@@ -143,10 +116,25 @@ class SolveStats:
                 "max_iterations": self.max_iterations}
 
 
+@njit(cache=True)
+def _apply(vector, laplacian, stress_form, viscosity, shape, work, factor, start, stop, out):
+    """The operator of the solve: Eq. 18 (``laplacian``) or the stress form (``shape``)."""
+    if stress_form:
+        apply_stress_form(vector, viscosity, shape, work, factor, start, stop, out)
+    else:
+        coefficient, diagonal, offsets, neighbours = laplacian
+        apply_matrix(vector, coefficient, diagonal, offsets, neighbours, factor, start, stop, out)
+
+
 @njit(parallel=True, cache=True)
-def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, factor, start, tolerance, max_iterations):
-    """Jacobi-preconditioned CG on rows [start, N) for both velocity components at once (two
-    independent recurrences sharing the matrix). u: (N, 2) initial guess, overwritten.
+def _conjugate_gradient(rhs, u, laplacian, stress_form, viscosity, shape, preconditioner, factor, start, tolerance,
+                        max_iterations):
+    """Jacobi-preconditioned CG on rows [start, N) for both velocity components at once: two
+    independent recurrences sharing the matrix for Eq. 18, whose components do not couple, one
+    recurrence over the whole (N, 2) vector for the stress form, whose E_xy and deviator couple
+    them. u: (N, 2) initial guess, overwritten.
+    laplacian, stress_form, viscosity, shape: the operator (``_apply``); preconditioner (N, 2):
+    the diagonal of the operator's viscous part (the matrix's diagonal is 1 + factor times it).
     Returns the iterations taken, or -1 if max_iterations passed without convergence."""
     n = rhs.shape[0]
     residual = np.zeros((n, 2))
@@ -154,12 +142,14 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
     product = np.zeros((n, 2))
     z = np.zeros((n, 2))
     inverse_diagonal = np.zeros((n, 2))
-    apply_matrix(u, coefficient, diagonal, offsets, neighbours, factor, start, n, product)
+    rows = n if stress_form else 0
+    work = (np.zeros((rows, 4)), np.zeros((rows, 4)), np.zeros((rows, 4)), np.zeros((rows, 2)))
+    _apply(u, laplacian, stress_form, viscosity, shape, work, factor, start, n, product)
     rhs_x = 0.0
     rhs_y = 0.0
     for i in prange(start, n):
-        inverse_diagonal[i, 0] = 1.0 / (1.0 + factor * diagonal[i, 0])
-        inverse_diagonal[i, 1] = 1.0 / (1.0 + factor * diagonal[i, 1])
+        inverse_diagonal[i, 0] = 1.0 / (1.0 + factor * preconditioner[i, 0])
+        inverse_diagonal[i, 1] = 1.0 / (1.0 + factor * preconditioner[i, 1])
         residual[i, 0] = rhs[i, 0] - product[i, 0]
         residual[i, 1] = rhs[i, 1] - product[i, 1]
         z[i, 0] = inverse_diagonal[i, 0] * residual[i, 0]
@@ -168,6 +158,10 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
         direction[i, 1] = z[i, 1]
         rhs_x += rhs[i, 0] * rhs[i, 0]
         rhs_y += rhs[i, 1] * rhs[i, 1]
+    coupled = stress_form
+    if coupled:  # converged when the residual of the whole vector is below tolerance times the rhs's
+        rhs_x += rhs_y
+        rhs_y = rhs_x
     target_x = tolerance * tolerance * max(rhs_x, 1e-60)
     target_y = tolerance * tolerance * max(rhs_y, 1e-60)
     rz_x = 0.0
@@ -179,15 +173,24 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
         rz_y += residual[i, 1] * z[i, 1]
         res_x += residual[i, 0] * residual[i, 0]
         res_y += residual[i, 1] * residual[i, 1]
+    if coupled:
+        rz_x += rz_y
+        rz_y = rz_x
     for iteration in range(max_iterations + 1):
+        if coupled:
+            res_x += res_y
+            res_y = res_x
         if res_x <= target_x and res_y <= target_y:
             return iteration
-        apply_matrix(direction, coefficient, diagonal, offsets, neighbours, factor, start, n, product)
+        _apply(direction, laplacian, stress_form, viscosity, shape, work, factor, start, n, product)
         curv_x = 0.0
         curv_y = 0.0
         for i in prange(start, n):
             curv_x += direction[i, 0] * product[i, 0]
             curv_y += direction[i, 1] * product[i, 1]
+        if coupled:  # one recurrence over both components: the stress form couples them
+            curv_x += curv_y
+            curv_y = curv_x
         step_x = rz_x / curv_x if curv_x > 0.0 else 0.0
         step_y = rz_y / curv_y if curv_y > 0.0 else 0.0
         new_rz_x = 0.0
@@ -205,6 +208,9 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
             new_rz_y += residual[i, 1] * z[i, 1]
             res_x += residual[i, 0] * residual[i, 0]
             res_y += residual[i, 1] * residual[i, 1]
+        if coupled:
+            new_rz_x += new_rz_y
+            new_rz_y = new_rz_x
         beta_x = new_rz_x / rz_x if rz_x > 0.0 else 0.0
         beta_y = new_rz_y / rz_y if rz_y > 0.0 else 0.0
         rz_x = new_rz_x
@@ -215,9 +221,16 @@ def _conjugate_gradient(rhs, u, coefficient, diagonal, offsets, neighbours, fact
     return -1
 
 
+def _empty_shape(neighbours_dtype) -> tuple:
+    """A StressGeometry tuple of empty arrays, for the Eq. 18 solve (same types: one compilation)."""
+    return (np.zeros(1, dtype=np.int64), np.zeros(0, dtype=neighbours_dtype), np.zeros((0, 2)), np.zeros((0, 2)),
+            np.zeros(0), np.zeros((0, 3)), np.zeros((0, 2, 2)))
+
+
 def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, stick, beta_max: float,
           offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
-          max_iterations: int, pair_viscosity: str = "harmonic", period: float = 0.0) -> tuple[np.ndarray, int]:
+          max_iterations: int, pair_viscosity: str = "harmonic", period: float = 0.0,
+          stress: StressGeometry | None = None) -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by Jacobi-preconditioned CG.
 
     rhs, guess: (N, 2); stick: (N, 2) Coulomb wall factors (``wcmps.boundaries.coulomb_stick``);
@@ -226,17 +239,30 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
     Raises SimulationError if it does not converge within ``max_iterations``.
     pair_viscosity: "harmonic" (Eq. 18) or "arithmetic" (``wcmps.operators.pair_mean_viscosity``).
     period: the x period of a periodic scene (m), 0 for none (``wcmps.kernel.pair_dx``).
+    stress: numerics.viscous_form = "stress": A = I + factor K with K the stress form and its
+    hourglass term (``wcmps.stress_divergence``), symmetric positive semidefinite, instead of Eq. 18.
     """
     n = rhs.shape[0]
-    coefficient = np.zeros(neighbours.shape[0])
-    diagonal = np.zeros((n, 2))
-    pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
-                      start, n, pair_viscosity == "arithmetic", coefficient, diagonal, period)
-    compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours, start)
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
     u[:start] = 0.0
-    iterations = _conjugate_gradient(np.ascontiguousarray(rhs), u, compact_coefficient, diagonal, compact_offsets,
-                                     compact_neighbours, factor, start, tolerance, max_iterations)
+    mu = np.ascontiguousarray(viscosity, dtype=np.float64)
+    if stress is None:
+        coefficient = np.zeros(neighbours.shape[0])
+        diagonal = np.zeros((n, 2))
+        pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
+                          start, n, pair_viscosity == "arithmetic", coefficient, diagonal, period)
+        compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours,
+                                                                                 start)
+        laplacian = (compact_coefficient, diagonal, compact_offsets, compact_neighbours)
+        shape, preconditioner = _empty_shape(compact_neighbours.dtype), diagonal
+    else:
+        shape = stress.as_tuple()
+        preconditioner = np.zeros((n, 2))
+        operator_diagonal(mu, shape, start, n, preconditioner)
+        laplacian = (np.zeros(0), np.zeros((0, 2)), np.zeros(1, dtype=np.int64),
+                     np.zeros(0, dtype=stress.neighbours.dtype))
+    iterations = _conjugate_gradient(np.ascontiguousarray(rhs), u, laplacian, stress is not None, mu, shape,
+                                     preconditioner, factor, start, tolerance, max_iterations)
     if iterations < 0:
         raise SimulationError(f"the implicit viscous solve did not converge in {max_iterations} iterations "
                               "(lower material.mu_max or numerics.cfl)")
