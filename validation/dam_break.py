@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from wcmps import logs
+from wcmps.errors import SimulationError
 
 CASE_DIR = Path(__file__).resolve().parent / "cases" / "dam_break"
 DATA_FILE = CASE_DIR / "martin_moyce_1952.csv"
@@ -148,7 +149,8 @@ def validate(scene, out_dir: Path, show_progress: bool = True) -> dict:
     # the validation owns its folder (default results/dam_break): a rerun replaces its earlier run
     result = run_scene(scene, out_dir, show_progress=show_progress, overwrite=True)
     if result.status != "complete":
-        raise RuntimeError(f"the dam-break run stopped: {result.message}")
+        # SimulationError: the CLI reports it in one line with the failed-run exit code
+        raise SimulationError(f"the dam-break run stopped: {result.message}")
     n0 = lattice_constants(scene.numerics.l0, scene.numerics.re).n0
     times, fronts = front_history(out_dir / "vtk" / "particles.pvd", n0, scene.numerics.l0)
     gravity = float(np.hypot(*scene.numerics.gravity))

@@ -171,3 +171,20 @@ def test_version_and_python_m_wcmps(capsys):
     assert capsys.readouterr().out.strip() == f"wcmps {__version__}"
     done = subprocess.run([sys.executable, "-m", "wcmps", "--version"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and done.stdout.strip() == f"wcmps {__version__}"
+
+
+def test_a_dam_break_validation_whose_run_stops_says_so_in_one_line(tmp_path, capsys):
+    """The shipped dam break at a/10 with a sound speed of 1 m/s compresses past max_compression
+    = 1.01 within its first steps: the run stops, and `wcmps validate` reports it as a stopped
+    run (one line, exit code 3), not as a traceback, and writes no comparison."""
+    shipped = Path(__file__).resolve().parents[2] / "validation" / "cases" / "dam_break" / "scene.toml"
+    text = shipped.read_text().replace('l0 = 0.00142875', 'l0 = 0.005715').replace(
+        'sound_speed = "auto"', 'sound_speed = 1.0\nmax_compression = 1.01')
+    scene = tmp_path / "scene.toml"
+    scene.write_text(text)
+    out = tmp_path / "out"
+    code = cli.main(["validate", "dam_break", "--scene", str(scene), "--out", str(out), "--quiet", "--threads", "1"])
+    assert code == cli.EXIT_FAILED_RUN
+    err = capsys.readouterr().err
+    assert "the dam-break run stopped" in err and "Traceback" not in err
+    assert not (out / "summary.json").exists()
