@@ -156,6 +156,55 @@ def load_shares(state: solver.State, c: solver.Constants, depth: float) -> dict 
     return shares
 
 
+def steady_state_forces(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002,
+                        numerics: dict | None = None) -> dict:
+    """The viscous force the solver's operators give the exact steady state, row by row.
+
+    The layer on its lattice is given Bagnold's velocity (``bagnold_profile``) and the
+    lithostatic pressure rho g cos(theta) (H - y) (boundary rows included, as the equation of
+    state gives them under a resting layer); the viscosity follows from the solver's own update
+    (strain rate, Eq. 16, the law), and the down-slope viscous force per volume, averaged per
+    lattice row, is divided by rho g sin(theta). In the continuum it is -1 at every depth: where
+    it is not, the discretisation does not hold the analytic state in equilibrium. Returns
+    {"z_m": row centres, "laplacian": Eq. 18's ratios, "stress": numerics.viscous_form = "stress"'s}
+    (numerics: the scene overrides, e.g. pair_viscosity; viscous_form is set here).
+    """
+    from wcmps import operators, stress_divergence
+    from wcmps.particles import FLUID
+
+    theta = math.radians(theta_deg)
+    numerics = dict(numerics or {}, viscous_form="stress")
+    scene = layer_scene(theta_deg, depth, l0, 1.0, numerics)
+    particles, _ = geometry.build(scene)
+    c = solver.Constants.from_scene(scene)
+    state = solver.new_state(particles)
+    p = state.particles
+    fluid = slice(p.first_fluid, p.count)
+    rho = scene.material.density
+    y = p.position[:, 1]
+    p.velocity[fluid, 0] = bagnold_profile(np.clip(y[fluid], 0.0, depth), depth, theta)
+    p.pressure[:] = rho * G * math.cos(theta) * np.maximum(depth - y, 0.0)
+    nl = solver.ensure_neighbours(state, c, 0.0)
+    is_fluid = p.kind == FLUID
+    stick = solver.wall_stick(state, c, nl, is_fluid)
+    solver.update_viscosity(state, c, nl, False, is_fluid, stick)
+    stress = stress_divergence.force(p.velocity, p.viscosity, solver.stress_geometry(p, c, nl, is_fluid, stick),
+                                     p.first_fluid)
+    laplacian = np.zeros((p.count, 2))
+    operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
+                            nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, 2, p.first_fluid, p.count,
+                            c.pair_viscosity == "arithmetic", laplacian, c.period)
+    weight = rho * G * math.sin(theta)
+    rows = np.rint((y[fluid] - 0.5 * l0) / l0).astype(int)
+    result = {"z_m": [], "laplacian": [], "stress": []}
+    for row in range(rows.max() + 1):
+        inside = rows == row
+        result["z_m"].append(round((row + 0.5) * l0, 6))
+        result["laplacian"].append(float(laplacian[fluid][inside, 0].mean() / weight))
+        result["stress"].append(float(stress[fluid][inside, 0].mean() / weight))
+    return result
+
+
 def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
             sample: float = 0.25, numerics: dict | None = None, material: dict | None = None) -> dict:
     """Run the layer from rest and compare it with the steady analytic state (SI units)."""

@@ -123,6 +123,10 @@ NUMERICS_SCHEMA = {
     "wall_velocity": Key("str", default="mirrored", choices=("mirrored", "zero"),
                          doc="no-slip walls: mirrored = Morris et al. (1997) extrapolation, velocity zero "
                              "at the face; zero = wall and ghost rows at rest (no slip somewhere inside them)"),
+    "mirror_cap": Key("float", default=1.5, low=1.0, high=100.0,
+                      doc="wall_velocity = \"mirrored\": the cap beta_max of the Morris factor 1 + d_wall/d_fluid "
+                          "(Morris et al. 1997 use 1.5; a larger cap extrapolates the linear profile to the deeper "
+                          "wall rows, see the session 8 measurements)"),
     "viscosity_treatment": Key("str", default="explicit", choices=("explicit", "implicit"),
                                doc="explicit: viscous dt bound enforced; implicit: CG solve of Eq. 18 each step"),
     "implicit_tolerance": Key("float", default=1e-6, low=1e-12, high=1e-2,
@@ -253,6 +257,7 @@ class Numerics:
     strain_rate_invariant: str = "deviatoric"
     pair_viscosity: str = "arithmetic"
     viscous_form: str = "laplacian"
+    mirror_cap: float = 1.5
     hourglass_coefficient: float = 1.0
     strain_rate_operator: str = "mps"
     particle_shifting: str = "none"

@@ -23,7 +23,6 @@ from .particles import FLUID, Particles, remove
 from .scene import Scene
 
 DIMENSION = 2
-NO_SLIP_BETA_MAX = 1.5  # Morris, Fox & Zhu (1997): caps 1 + d_wall/d_fluid near the face
 
 
 @dataclass(frozen=True)
@@ -91,7 +90,7 @@ class Constants:
             boundary_thickness=boundary_rows(num.l0, num.re) * num.l0, orifice=scene.geometry.orifice,
             implicit_viscosity=num.viscosity_treatment == "implicit", implicit_tolerance=num.implicit_tolerance,
             implicit_max_iterations=num.implicit_max_iterations, max_steps=num.max_steps,
-            no_slip_beta_max=NO_SLIP_BETA_MAX if num.wall_velocity == "mirrored" else 1.0,
+            no_slip_beta_max=num.mirror_cap if num.wall_velocity == "mirrored" else 1.0,
             viscosity_cap=float(scene.material.parameters.get("mu_max", scene.material.parameters.get("viscosity", 0.0))),
             coulomb_walls=_has_coulomb_walls(scene),
             wall_area_norm=1.0 / (num.l0 * boundaries.wall_coupling_sum(num.l0, num.re, boundary_rows(num.l0, num.re))),

@@ -67,3 +67,31 @@ def test_the_incline_scene_runs_and_slides_no_faster_than_without_friction():
     assert len(result["history"]) >= 2
     slide = bagnold.G * math.sin(math.radians(theta_deg)) * end_time
     assert -1e-3 * slide <= result["mean_speed_m_per_s"] <= slide
+
+
+def test_both_viscous_forms_hold_the_exact_steady_state_in_the_bulk():
+    """Given Bagnold's profile and the lithostatic pressure, both viscous forms (Eq. 18 and the
+    stress form) balance gravity row by row in the bulk of the layer, 10-30 mm above the bed:
+    the operators are exact for quadratic fields on the lattice, and the z^(3/2) profile departs
+    from a quadratic over one kernel radius by O((re / (H - z))^2) = 1-10 % of its curvature term,
+    which is itself a fraction of the force: 1 % bounds it there. The bed and surface rows are
+    not asserted: the measured departures there (session 8) are what the note reports."""
+    forces = bagnold.steady_state_forces(25.0, depth=0.04, l0=0.002)
+    z = np.array(forces["z_m"])
+    bulk = (z > 0.010) & (z < 0.030)
+    assert bulk.sum() >= 9
+    for form in ("laplacian", "stress"):
+        assert np.allclose(np.array(forces[form])[bulk], -1.0, atol=0.01), form
+
+
+@pytest.mark.parametrize("form", ["laplacian", "stress"])
+def test_a_bed_that_extrapolates_the_profile_carries_the_layer_weight(form):
+    """Summed over the rows, the viscous force on the exact steady state is minus the layer's
+    down-slope weight, all of it handed to the bed, if the no-slip bed extrapolates the linear
+    profile into its rows (numerics.mirror_cap = 6 passes the ratios 1 + d_j / d_i up to re):
+    within 5 %, the weight of one of the layer's 20 rows (the truncated kernel at the bed and at
+    the surface errs by a fraction of a row each). With Morris et al.'s cap of 1.5 the bed holds
+    back only 0.68-0.80 of the weight (measured), so this is the cap's effect, not a tolerance."""
+    forces = bagnold.steady_state_forces(25.0, depth=0.04, l0=0.002, numerics={"mirror_cap": 6.0})
+    rows = len(forces["z_m"])
+    assert np.sum(forces[form]) == pytest.approx(-rows, rel=0.05)
