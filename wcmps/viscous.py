@@ -15,6 +15,10 @@ mu_j = mu_i). The matrix of component c is A_c = I + (dt/rho0)(D_c - C), D_c,ii 
 solves it; the two components share the off-diagonal C and differ only in the wall part of
 their diagonals (normal and tangential to a wall). The matrix is never assembled: the pair
 coefficients c_ij are stored along the CSR neighbour list and applied in a prange loop.
+
+With numerics.viscous_form = "stress" the same CG solves A = I + (dt/rho0) K instead, K the
+stress-divergence operator of ``wcmps.stress_divergence`` (symmetric positive semidefinite too;
+its components couple, so CG then runs one recurrence over both).
 """
 
 from __future__ import annotations
