@@ -9,6 +9,7 @@ better than 10 % (the paper's "accurate") because the CFL time-step error is sma
 """
 
 import csv
+import dataclasses
 import json
 import math
 import re
@@ -422,13 +423,17 @@ def test_a_rheology_variant_runs_its_law_and_keeps_the_rest_of_the_scene():
 
 
 def test_an_operators_variant_changes_only_the_particle_operators():
-    """The operators study sets the strain-rate operator and the particle shifting and nothing
-    else; "mps" is the scene itself."""
+    """The operators study sets the strain-rate operator, the particle shifting and the viscous
+    form and nothing else; "mps" is the scene itself."""
     base = campaign._load_scene(campaign.study_cases(None)[0])
-    mps, corrected, shifted, both = (campaign._load_scene(case) for case in campaign.study_cases("operators"))
+    mps, corrected, shifted, both, stress, stress_shifted = (campaign._load_scene(case)
+                                                             for case in campaign.study_cases("operators"))
     assert mps.numerics == base.numerics
-    for variant in (corrected, shifted, both):
+    for variant in (corrected, shifted, both, stress, stress_shifted):
         assert variant.geometry == base.geometry and variant.material == base.material
+    assert base.numerics.viscous_form == "laplacian"
+    assert dataclasses.replace(stress.numerics, viscous_form="laplacian") == base.numerics
+    assert dataclasses.replace(stress_shifted.numerics, viscous_form="laplacian") == shifted.numerics
     assert (corrected.numerics.strain_rate_operator, corrected.numerics.particle_shifting) == ("corrected", "none")
     assert (shifted.numerics.strain_rate_operator, shifted.numerics.particle_shifting) == ("mps", "fickian")
     assert shifted.numerics.shifting_coefficient == 0.5
