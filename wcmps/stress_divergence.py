@@ -112,6 +112,7 @@ def _geometry(position, viscosity, is_fluid, wall_frame, stick, beta_max, offset
         wxy = 0.0
         wyx = 0.0
         wyy = 0.0
+        slot = compact_offsets[i]  # the compact list holds the fluid pairs with W > 0, in list order
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
             dx = pair_dx(position, i, j, period)
@@ -127,6 +128,13 @@ def _geometry(position, viscosity, is_fluid, wall_frame, stick, beta_max, offset
             if is_fluid[j]:
                 hx += dx * f
                 hy += dy * f
+                pair_vector[slot, 0] = dx * f
+                pair_vector[slot, 1] = dy * f
+                pair_offset[slot, 0] = dx
+                pair_offset[slot, 1] = dy
+                pair_coefficient[slot] = hourglass_scale * 0.5 * pair_mean_viscosity(viscosity[i], viscosity[j],
+                                                                                     arithmetic) * w
+                slot += 1
             else:
                 fx, fy = wall_factors(position, i, j, wall_frame, stick, beta_max)
                 wxx += fx * dx * f
@@ -153,17 +161,6 @@ def _geometry(position, viscosity, is_fluid, wall_frame, stick, beta_max, offset
         ay = -(hy + wyy)
         self_coefficient[i, 1, 0] = bxx * ax + bxy * ay
         self_coefficient[i, 1, 1] = bxy * ax + byy * ay
-        for k in range(compact_offsets[i], compact_offsets[i + 1]):
-            j = compact_neighbours[k]
-            dx = pair_dx(position, i, j, period)
-            dy = position[j, 1] - position[i, 1]
-            r2 = dx * dx + dy * dy
-            w = weight(math.sqrt(r2), re)
-            pair_vector[k, 0] = dx * w / r2
-            pair_vector[k, 1] = dy * w / r2
-            pair_offset[k, 0] = dx
-            pair_offset[k, 1] = dy
-            pair_coefficient[k] = hourglass_scale * 0.5 * pair_mean_viscosity(viscosity[i], viscosity[j], arithmetic) * w
 
 
 def geometry(position, viscosity, is_fluid, wall_frame, stick, beta_max: float, offsets, neighbours, re: float,
