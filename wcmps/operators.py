@@ -75,8 +75,16 @@ def gradient(position, phi, offsets, neighbours, re, n0, dimension, start, stop,
         out[i, 1] = dimension / n0 * gy
 
 
+# The corrected operators (strain rate, pressure gradient) fall back to Eq. 15's n0/d normalisation where the moment matrix is
+# nearly singular (det below this fraction of the lattice's (n0/d)^2): a particle with a few
+# neighbours on one side only, e.g. spray. A half-space (a flat free surface) has det = 1/4 of it,
+# a right-angle corner 1/16, so those keep the correction.
+MOMENT_DETERMINANT_FLOOR = 0.01
+
+
 @njit(parallel=True, cache=True)
-def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension, start, stop, out, period=0.0):
+def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension, start, stop, out, period=0.0,
+                      corrected=False):
     """Eq. 5 with the minimum-pressure variant of Koshizuka & Oka (1996):
 
         <grad p>_i = d/n0 sum_j (p_j - p_min,i) r_ij / |r_ij|^2 W_ij,
@@ -87,6 +95,17 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
     term (p_i - p_min,i) sum_j r_ij W_ij / r_ij^2 vanishes. Evaluated in one pass over the
     neighbours as d/n0 (sum_j p_j e_ij - p_min,i sum_j e_ij), e_ij = r_ij W_ij / |r_ij|^2.
     Pa/m; out: (N, 2).
+
+    ``corrected`` (numerics.pressure_gradient_operator = "corrected"): the normalisation d/n0 I is
+    replaced by M_i^-1, M_i = sum_j r_ij r_ij^T W_ij / r_ij^2 (all neighbours, boundary included),
+    the corrective matrix of Khayyer & Gotoh (2011), as the corrected strain rate does. For a
+    linear pressure Eq. 5 gives (d/n0) M grad p + (p_i - p_min,i)(d/n0) sum_j e_ij: exact only
+    where M = (n0/d) I (the undisturbed lattice interior), so the pressure that balances a given
+    body force errs by the factor M (d/n0) (a compressed or disordered arrangement); the
+    corrected form removes that factor, and is exact wherever sum_j e_ij = 0 (centrally symmetric
+    neighbourhoods, e.g. any affinely deformed lattice), the p_min shift remaining on a
+    disordered set. Falls back to d/n0 where det M is below MOMENT_DETERMINANT_FLOOR of the
+    lattice's (particles with few neighbours on one side).
     """
     for i in prange(start, stop):
         lowest = pressure[i]
@@ -94,6 +113,9 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
         py = 0.0
         ex = 0.0
         ey = 0.0
+        mxx = 0.0
+        mxy = 0.0
+        myy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
             dx = pair_dx(position, i, j, period)
@@ -109,8 +131,20 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
                 py += pj * f * dy
                 ex += f * dx
                 ey += f * dy
-        out[i, 0] = dimension / n0 * (px - lowest * ex)
-        out[i, 1] = dimension / n0 * (py - lowest * ey)
+                if corrected:
+                    mxx += dx * dx * f
+                    mxy += dx * dy * f
+                    myy += dy * dy * f
+        gx = px - lowest * ex
+        gy = py - lowest * ey
+        lattice = n0 / dimension
+        determinant = mxx * myy - mxy * mxy
+        if corrected and determinant > MOMENT_DETERMINANT_FLOOR * lattice * lattice:
+            out[i, 0] = (myy * gx - mxy * gy) / determinant
+            out[i, 1] = (mxx * gy - mxy * gx) / determinant
+        else:
+            out[i, 0] = dimension / n0 * gx
+            out[i, 1] = dimension / n0 * gy
 
 
 @njit(parallel=True, cache=True)
@@ -143,11 +177,6 @@ def laplacian(position, phi, offsets, neighbours, re, n0, laplacian_lambda, dime
         out[i] = scale * total
 
 
-# The corrected strain rate falls back to Eq. 15's n0/d normalisation where the moment matrix is
-# nearly singular (det below this fraction of the lattice's (n0/d)^2): a particle with a few
-# neighbours on one side only, e.g. spray. A half-space (a flat free surface) has det = 1/4 of it,
-# a right-angle corner 1/16, so those keep the correction.
-MOMENT_DETERMINANT_FLOOR = 0.01
 
 
 @njit(parallel=True, cache=True)

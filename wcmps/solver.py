@@ -68,6 +68,7 @@ class Constants:
     wall_friction_sweeps: int = 1  # numerics.wall_friction_sweeps
     wall_friction_tolerance: float = 1e-3  # numerics.wall_friction_tolerance
     corrected_strain_rate: bool = False  # numerics.strain_rate_operator = "corrected"
+    corrected_pressure_gradient: bool = False  # numerics.pressure_gradient_operator = "corrected"
     shifting_coefficient: float = 0.0  # A of numerics.particle_shifting = "fickian"; 0 = no shifting
     period: float = 0.0  # m, the x period of a geometry.periodic scene (its width); 0 = not periodic
     stress_form: bool = False  # numerics.viscous_form = "stress" (wcmps.stress_divergence); False = Eq. 18
@@ -102,6 +103,7 @@ class Constants:
             wall_friction_tolerance=num.wall_friction_tolerance,
             period=scene.geometry.width if scene.geometry.periodic else 0.0,
             corrected_strain_rate=num.strain_rate_operator == "corrected",
+            corrected_pressure_gradient=num.pressure_gradient_operator == "corrected",
             shifting_coefficient=num.shifting_coefficient if num.particle_shifting == "fickian" else 0.0,
             stress_form=num.viscous_form == "stress", hourglass_coefficient=num.hourglass_coefficient,
         )
@@ -295,9 +297,10 @@ def wall_stick(state: State, c: Constants, nl: neighbours.NeighbourList, is_flui
 
 def pressure_gradient(p: Particles, c: Constants, nl: neighbours.NeighbourList, out: np.ndarray) -> None:
     """grad p (Pa/m) of the fluid particles into out (N, 2): Eq. 5 with p_min
-    (``operators.pressure_gradient``), as the predictor and the corrector of ``step`` use it."""
+    (``operators.pressure_gradient``; renormalised with numerics.pressure_gradient_operator =
+    "corrected"), as the predictor and the corrector of ``step`` use it."""
     operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION,
-                                p.first_fluid, p.count, out, c.period)
+                                p.first_fluid, p.count, out, c.period, c.corrected_pressure_gradient)
 
 
 def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool,

@@ -85,6 +85,40 @@ def test_pressure_gradient_variant_equals_eq5_on_a_symmetric_neighbourhood():
     assert np.allclose(out[interior], [0.0, 50.0], rtol=1e-9, atol=1e-9)
 
 
+def _pressure_gradient(position, pressure, nl, corrected):
+    n = position.shape[0]
+    out = np.zeros((n, 2))
+    operators.pressure_gradient(position, pressure, nl.offsets, nl.neighbours, RE, lattice_constants(L0, RE).n0, 2,
+                                0, n, out, 0.0, corrected)
+    return out
+
+
+@pytest.mark.parametrize("stretch", [(1.0, 0.97), (1.08, 0.95)])
+def test_corrected_pressure_gradient_is_exact_on_a_deformed_lattice(stretch):
+    """numerics.pressure_gradient_operator = "corrected": on an affinely deformed lattice (every
+    neighbourhood centrally symmetric, so the p_min shift of Eq. 5 vanishes, but M != (n0/d) I)
+    the renormalised gradient of a linear pressure is exact to round-off, where Eq. 5 errs by
+    the factor M d/n0 (1.7 % and 3 % for these two deformations)."""
+    position, nl, interior = setup_lattice()
+    position = position * np.array(stretch)
+    nl = neighbours.build(position, RE * 1.1)
+    a, b = 40.0, -9000.0  # Pa/m: a lithostatic-like vertical gradient with a small slope along x
+    pressure = 2000.0 + a * position[:, 0] + b * position[:, 1]
+    corrected = _pressure_gradient(position, pressure, nl, True)
+    assert np.allclose(corrected[interior], [a, b], rtol=1e-9, atol=1e-9 * abs(b))
+    plain = _pressure_gradient(position, pressure, nl, False)
+    assert abs(plain[interior, 1].mean() / b - 1.0) > 0.01  # Eq. 5 sees the deformation (1.7-3 % here)
+
+
+def test_corrected_pressure_gradient_equals_eq5_on_the_lattice_interior():
+    position, nl, interior = setup_lattice()
+    rng = np.random.default_rng(11)
+    pressure = 1000.0 + rng.normal(scale=50.0, size=position.shape[0])
+    corrected = _pressure_gradient(position, pressure, nl, True)
+    plain = _pressure_gradient(position, pressure, nl, False)
+    assert np.allclose(corrected[interior], plain[interior], rtol=1e-9, atol=1e-9 * np.abs(plain).max())
+
+
 def test_divergence_of_linear_field_is_exact():
     position, nl, interior = setup_lattice()
     u = np.column_stack([4.0 * position[:, 0] + position[:, 1], -1.5 * position[:, 1] + 2 * position[:, 0]])
