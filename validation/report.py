@@ -26,6 +26,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from wcmps.particles import FLUID
+from wcmps.vtk_io import read_pvd, write_pvd
+
 from . import observables as obs
 
 PERCENT = "{:.2f} %"
@@ -38,6 +41,10 @@ WCMPS_LINE = {"ls": "-", "lw": 1.5}
 TICK_SIZE = 8  # pt: readable at a panel's printed size
 REPOSITORY = Path(__file__).resolve().parents[1]
 NOT_RECORDED = "not recorded"
+PARTICLES_PVD = "particles.pvd"
+SNAPSHOT_COLOURS = "magma"
+SNAPSHOT_PIXELS = 480  # rendered pixels across the domain: a 1.9 inch panel at 250 dpi
+WALL_GREY = "#9a9a9a"
 
 
 @dataclass(frozen=True)
@@ -232,39 +239,208 @@ def plot_discharge(folder: Path, cases: list[dict], path: Path):
     return _save(figure, path)
 
 
-def plot_snapshots(folder: Path, case: dict, path: Path):
-    """Speed |v| where the bulk density is at least the surface threshold, with the free
-    surface, for both codes (the same coarse-grained representation) at the surface times;
-    every panel has its x (mm) axis labelled, the first its height z (mm). Writes ``path``
-    and its PDF; returns the Figure."""
-    from matplotlib.ticker import MaxNLocator
+def _snapshot_times(folder: Path) -> list[float]:
+    """The times (s) the snapshot figure shows: those of the reference's surface profiles."""
+    return sorted({round(s.time, 9) for s in obs.read_surfaces(folder / "data" / "reference")})
 
+
+def particle_snapshots(folder: Path, case: dict) -> Path:
+    """``data/<case>/particles.pvd``: the WC-MPS particle snapshots the snapshot figure shows."""
+    return folder / "data" / case["case"] / PARTICLES_PVD
+
+
+def stage_particle_snapshots(folder: Path, case: dict) -> bool:
+    """Copy into ``data/<case>/`` the case's particle snapshots nearest to the figure's times
+    (``particles_<k>.vtp`` + ``particles.pvd``) from its run folder ``OUT/cases/<case>/vtk``
+    beside the report folder, so that the report folder re-renders on its own like the rest of
+    its data. A copy keeps the points with their ``velocity`` and ``kind`` only, in single
+    precision (about a third of the run's file). True when the figure has particle snapshots
+    (copied now or before), False when neither place has any."""
+    target = particle_snapshots(folder, case)
+    if target.is_file():
+        return True
+    source = folder.parent / "cases" / case["case"] / "vtk" / PARTICLES_PVD
+    entries = read_pvd(source) if source.is_file() else []
+    if not entries:
+        return False
+    import pyvista
+
+    available = np.array([t for t, _ in entries])
+    nearest = sorted({int(np.argmin(np.abs(available - t))) for t in _snapshot_times(folder)})
+    staged = []
+    for count, index in enumerate(nearest):
+        time, path = entries[index]
+        run_snapshot = pyvista.read(path)
+        snapshot = pyvista.PolyData(np.asarray(run_snapshot.points, dtype=np.float32))
+        snapshot.point_data["velocity"] = np.asarray(run_snapshot.point_data["velocity"], dtype=np.float32)
+        snapshot.point_data["kind"] = np.asarray(run_snapshot.point_data["kind"], dtype=np.int8)
+        name = f"particles_{count:05d}.vtp"
+        snapshot.save(target.parent / name)
+        staged.append((time, name))
+    write_pvd(target, staged)
+    return True
+
+
+@dataclass
+class _Panel:
+    """One snapshot panel: what VTK draws ((mesh, add_mesh options) pairs in the z = 0 plane),
+    the speeds (m/s) it shows inside the silo (y >= 0; the colour range is taken from them),
+    and the x-y bounds (m) it needs beyond the grid (the wall particles), if any."""
+
+    title: str
+    surface: obs.SurfaceProfile
+    meshes: list
+    speeds: np.ndarray
+    bounds: tuple[float, float, float, float] | None = None
+
+
+def _particle_panel(title: str, surface, snapshot_path: Path, point_size: float) -> _Panel:
+    """A particle snapshot as points: granular particles coloured by speed, wall and ghost
+    particles grey, each a disc of ``point_size`` pixels, unlit so that a colour is a speed."""
+    import pyvista
+
+    snapshot = pyvista.read(snapshot_path)
+    points = np.asarray(snapshot.points, dtype=float)
+    granular = np.asarray(snapshot.point_data["kind"]) == FLUID
+    speed = np.linalg.norm(np.asarray(snapshot.point_data["velocity"], dtype=float)[:, :2], axis=1)
+    grains, walls = pyvista.PolyData(points[granular]), pyvista.PolyData(points[~granular])
+    grains.point_data["speed"] = speed[granular]
+    look = {"render_points_as_spheres": True, "point_size": point_size, "lighting": False}
+    meshes = [(walls, {**look, "color": WALL_GREY}), (grains, {**look, "scalars": "speed", "cmap": SNAPSHOT_COLOURS})]
+    bounds = tuple(walls.bounds[:4]) if walls.n_points else None
+    inside = speed[granular][points[granular, 1] >= 0.0]
+    return _Panel(title, surface, [(mesh, options) for mesh, options in meshes if mesh.n_points], inside, bounds)
+
+
+def _field_panel(title: str, surface, fields) -> _Panel:
+    """A coarse-grained field as one flat cell per grid point (the h x h cell it stands for)
+    coloured by speed; the cells whose bulk density is below the surface threshold are left
+    out, so they stay blank."""
+    import pyvista
+
+    grid = fields.grid
+    speed = np.linalg.norm(fields.velocity[:, :, :2], axis=2)
+    speed = np.where(fields.bulk_density >= surface.threshold, speed, np.nan)
+    image = pyvista.ImageData(dimensions=(grid.nx + 1, grid.ny + 1, 1), spacing=(grid.spacing, grid.spacing, 1.0),
+                              origin=(grid.x_low, grid.y_low, 0.0))
+    image.cell_data["speed"] = speed.ravel()  # (ny, nx) in C order: x runs fastest, as in VTK
+    shown = image.extract_cells(np.flatnonzero(np.isfinite(speed.ravel())))
+    inside = speed[grid.y >= 0.0]
+    meshes = [(shown, {"scalars": "speed", "cmap": SNAPSHOT_COLOURS, "lighting": False})] if shown.n_cells else []
+    return _Panel(title, surface, meshes, inside[np.isfinite(inside)])
+
+
+def _use_offscreen_rendering() -> None:
+    """Render without a window. With no X display VTK would first try X, log a warning and
+    then fall back to EGL: ask for EGL directly (a variable set by the user is kept)."""
+    import os
+
+    import pyvista
+
+    pyvista.OFF_SCREEN = True
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+
+def render_view(meshes: list, domain: tuple[float, float, float, float],
+                pixels_per_metre: float) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """Render ``meshes`` ((mesh, add_mesh options) pairs in the z = 0 plane) off-screen on
+    white, the camera looking along -z with a parallel projection centred on ``domain``
+    (x0, x1, y0, y1, m) at ``pixels_per_metre``. Returns the (H, W, 3) uint8 RGB image (first
+    row at the top) and the extent (x0, x1, y0, y1, m) it covers, the domain rounded out to
+    whole pixels: for imshow."""
+    import pyvista
+
+    x0, x1, y0, y1 = domain
+    width = max(2, math.ceil((x1 - x0) * pixels_per_metre))
+    height = max(2, math.ceil((y1 - y0) * pixels_per_metre))
+    centre_x, centre_y = (x0 + x1) / 2, (y0 + y1) / 2
+    half_width, half_height = width / (2 * pixels_per_metre), height / (2 * pixels_per_metre)
+    plotter = pyvista.Plotter(off_screen=True, window_size=(width, height))
+    try:
+        plotter.set_background("white")
+        for mesh, options in meshes:
+            plotter.add_mesh(mesh, show_scalar_bar=False, **options)
+        plotter.camera_position = [(centre_x, centre_y, 1.0), (centre_x, centre_y, 0.0), (0.0, 1.0, 0.0)]
+        plotter.enable_parallel_projection()
+        plotter.camera.parallel_scale = half_height  # half the view's height; its width follows the window's
+        plotter.camera.clipping_range = (0.5, 1.5)  # everything lies in z = 0, 1 m from the camera
+        image = plotter.screenshot(return_img=True)
+    finally:
+        plotter.close()
+    return image, (centre_x - half_width, centre_x + half_width, centre_y - half_height, centre_y + half_height)
+
+
+def _snapshot_panels(folder: Path, case: dict, point_size_per_metre: float) -> list[_Panel]:
+    """Per surface time a WC-MPS panel (its particles, or its field without snapshots) and a
+    DEM panel (its field)."""
     from dem_reference.coarse_grain import read_field_series
 
-    plt = _pyplot()
-    sides = [("WC-MPS", folder / "data" / case["case"]), ("DEM", folder / "data" / "reference")]
-    series = [read_field_series(side / "fields.pvd") for _, side in sides]
-    surfaces = [{round(s.time, 9): s for s in obs.read_surfaces(side)} for _, side in sides]
-    times = sorted(surfaces[1])
+    reference, run = folder / "data" / "reference", folder / "data" / case["case"]
+    fields = {"DEM": read_field_series(reference / "fields.pvd"), "WC-MPS": read_field_series(run / "fields.pvd")}
+    surfaces = {label: {round(s.time, 9): s for s in obs.read_surfaces(side)}
+                for label, side in (("DEM", reference), ("WC-MPS", run))}
+    snapshots = read_pvd(particle_snapshots(folder, case)) if particle_snapshots(folder, case).is_file() else []
+    # a particle stands for the l0 x l0 cell around it
+    point_size = max(1.0, number(case["l0_m"]) * point_size_per_metre)
     panels = []
-    for t in times:
-        for (label, _), fields_list, surface in zip(sides, series, surfaces):
-            fields = min(fields_list, key=lambda f: abs(f.time - t))
-            speed = np.linalg.norm(fields.velocity[:, :, :2], axis=2)
-            panels.append((label, t, fields.grid, np.where(fields.bulk_density >= surface[t].threshold, speed, np.nan),
-                           surface[t]))
-    # one colour scale for all panels: the 99th percentile of the speed inside the silo
-    inside = [p[3][p[2].y >= 0.0] for p in panels]
-    top = max(float(np.nanpercentile(v, 99)) if np.isfinite(v).any() else 0.0 for v in inside) or 1.0
-    grid = panels[0][2]
-    aspect = (grid.ny / grid.nx)
+    for t in _snapshot_times(folder):
+        if snapshots:
+            _, snapshot = min(snapshots, key=lambda entry: abs(entry[0] - t))
+            panels.append(_particle_panel(f"WC-MPS, t = {t:g} s", surfaces["WC-MPS"][t], snapshot, point_size))
+        else:
+            field = min(fields["WC-MPS"], key=lambda f: abs(f.time - t))
+            panels.append(_field_panel(f"WC-MPS field, t = {t:g} s", surfaces["WC-MPS"][t], field))
+        field = min(fields["DEM"], key=lambda f: abs(f.time - t))
+        panels.append(_field_panel(f"DEM, t = {t:g} s", surfaces["DEM"][t], field))
+    return panels
+
+
+def plot_snapshots(folder: Path, case: dict, path: Path):
+    """Speed |v| (m/s) of both codes at the surface times, rendered off-screen by VTK (pyvista)
+    as ParaView shows the data, looking along z: WC-MPS as its particles (granular ones
+    coloured by speed, wall and ghost particles grey; from ``data/<case>/particles.pvd``, see
+    :func:`stage_particle_snapshots`), DEM as its coarse-grained field, one flat cell per grid
+    point, blank where the bulk density is below the surface threshold. Without particle
+    snapshots the WC-MPS panels show its coarse-grained field the same way, titled so. One
+    colour range and colour bar for all panels; the free surface h(x) in cyan.
+
+    The renders are composed into a matplotlib figure, each an image whose extent is the
+    domain in mm: the axes, ticks and colour bar are then those of the report's other figures
+    (x and z labelled in mm, 8 pt ticks, a colour bar in m/s shared by all panels), and the
+    PDF keeps them as vector text around the raster; a VTK cube-axes actor would draw them
+    into the raster, in VTK's own fonts, once per panel. Writes ``path`` and its PDF; returns
+    the Figure."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.ticker import MaxNLocator
+
+    plt = _pyplot()
+    _use_offscreen_rendering()
+    from dem_reference.coarse_grain import read_fields
+
+    (_, first), *_ = read_pvd(folder / "data" / "reference" / "fields.pvd")
+    grid = read_fields(first).grid  # the reference's grid: the domain every panel shows, at least
+    domain = [grid.x_low, grid.x_low + grid.nx * grid.spacing, grid.y_low, grid.y_low + grid.ny * grid.spacing]
+    pixels_per_metre = SNAPSHOT_PIXELS / (domain[1] - domain[0])
+    panels = _snapshot_panels(folder, case, pixels_per_metre)
+    for panel in panels:  # widen the view to the wall particles, which lie outside the grid
+        if panel.bounds is not None:
+            domain = [min(domain[0], panel.bounds[0]), max(domain[1], panel.bounds[1]),
+                      min(domain[2], panel.bounds[2]), max(domain[3], panel.bounds[3])]
+    # one colour range for all panels: the 99th percentile of the speed shown inside the silo
+    top = max((float(np.percentile(panel.speeds, 99)) for panel in panels if panel.speeds.size), default=0.0) or 1.0
+    aspect = (domain[3] - domain[2]) / (domain[1] - domain[0])
     figure, axes = plt.subplots(1, len(panels), figsize=(1.9 * len(panels) + 1.4, 1.9 * aspect + 1.1), squeeze=False)
-    for axis, (label, t, grid, speed, surface) in zip(axes.flat, panels):
-        extent = [grid.x_low * 1000, (grid.x_low + grid.nx * grid.spacing) * 1000,
-                  grid.y_low * 1000, (grid.y_low + grid.ny * grid.spacing) * 1000]
-        image = axis.imshow(speed, origin="lower", extent=extent, vmin=0.0, vmax=top, cmap="magma")
-        axis.plot(surface.x * 1000, surface.height * 1000, "c-", lw=0.8)
-        axis.set_title(f"{label}, t = {t:g} s", fontsize=TICK_SIZE)
+    for axis, panel in zip(axes.flat, panels):
+        meshes = [(mesh, {**options, "clim": (0.0, top)} if "scalars" in options else options)
+                  for mesh, options in panel.meshes]
+        image, extent = render_view(meshes, domain, pixels_per_metre)
+        axis.imshow(image, extent=[1000 * e for e in extent])
+        axis.set_xlim(1000 * domain[0], 1000 * domain[1])
+        axis.set_ylim(1000 * domain[2], 1000 * domain[3])
+        axis.plot(panel.surface.x * 1000, panel.surface.height * 1000, "c-", lw=0.8)
+        axis.set_title(panel.title, fontsize=TICK_SIZE)
         axis.set_xlabel("x (mm)", fontsize=TICK_SIZE)
         # three ticks on a panel under 2 inches wide, so the labels do not run together
         axis.xaxis.set_major_locator(MaxNLocator(3))
@@ -272,7 +448,8 @@ def plot_snapshots(folder: Path, case: dict, path: Path):
         if axis is not axes.flat[0]:
             axis.set_yticklabels([])
     axes.flat[0].set_ylabel("z (mm), above the bed", fontsize=TICK_SIZE)
-    bar = figure.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8)
+    bar = figure.colorbar(ScalarMappable(Normalize(0.0, top), SNAPSHOT_COLOURS), ax=axes.ravel().tolist(),
+                          shrink=0.8)
     bar.set_label("speed (m/s)", fontsize=TICK_SIZE)
     bar.ax.tick_params(labelsize=TICK_SIZE)
     return _save(figure, path)
@@ -337,6 +514,17 @@ def _definitions(context: dict) -> str:
             "< 10 % accurate, 10-20 % good, 20-30 % fair, > 30 % poor.")
 
 
+def _snapshot_caption(case: dict, particles: bool) -> str:
+    """What the snapshot figure shows, and why the WC-MPS panels show a field if they do."""
+    if particles:
+        wcmps_side = f"WC-MPS ({case['setting']}) as its particles (walls grey)"
+    else:
+        wcmps_side = (f"WC-MPS ({case['setting']}) as its coarse-grained field: no particle snapshots were found "
+                      f"(OUT/cases/{case['case']}/vtk/{PARTICLES_PVD})")
+    return (f"Speed, rendered by VTK: {wcmps_side}, and DEM as its coarse-grained field where the bulk density "
+            "exceeds the surface threshold, side by side on one colour scale; cyan: h(x).")
+
+
 def _metrics_table(rows: list[dict]) -> Table:
     body = []
     for row in rows:
@@ -396,10 +584,9 @@ def blocks(folder: Path) -> list:
         plot(folder, cases, folder / name)
         content.append(Figure(name, caption))
     primary = _primary_case(cases)
+    particles = stage_particle_snapshots(folder, primary)
     plot_snapshots(folder, primary, folder / "snapshots.png")
-    content += [Heading("Snapshots"), Figure("snapshots.png", f"Speed of both codes' coarse-grained fields where the "
-                                             f"bulk density exceeds the surface threshold, WC-MPS "
-                                             f"({primary['setting']}) and DEM side by side; cyan: h(x).")]
+    content += [Heading("Snapshots"), Figure("snapshots.png", _snapshot_caption(primary, particles))]
     if context["study"]:
         plot_error_against_time(cases, columns, folder / "error_vs_time.png")
         content += [Heading("Speed and accuracy"),

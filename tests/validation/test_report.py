@@ -135,3 +135,67 @@ def test_the_report_gives_the_versions_of_wcmps_and_liggghts(one_case_report, tm
     (copy / "campaign.json").write_text(json.dumps({**context, "liggghts_version": version}))
     report.render(copy)
     assert f"the reference's LIGGGHTS: {version}." in (copy / "report.md").read_text()
+
+
+def _rgb(axis):
+    """The RGB image drawn in a snapshot panel, (H, W, 3) uint8."""
+    import numpy as np
+
+    (image,) = axis.get_images()
+    return np.asarray(image.get_array())[:, :, :3]
+
+
+def test_the_snapshots_are_vtk_renders_of_the_particles_and_the_dem_field(one_case_report, tmp_path):
+    import numpy as np
+
+    folder, _ = one_case_report
+    assert "as its particles (walls grey)" in (folder / "report.md").read_text()
+    primary = report._primary_case(_cases(folder))
+    figure = report.plot_snapshots(folder, primary, tmp_path / "snapshots.png")
+    assert (tmp_path / "snapshots.png").stat().st_size > 10_000
+    panels = [axis for axis in figure.axes if axis.get_title()]
+    assert [axis.get_title().split(",")[0] for axis in panels[:2]] == ["WC-MPS", "DEM"]
+    wcmps_panel, dem_panel = (_rgb(axis) for axis in panels[:2])
+    # something was drawn: many colours, and pixels neither white (background) nor grey (walls)
+    colours = np.unique(wcmps_panel.reshape(-1, 3), axis=0)
+    assert len(colours) > 50
+    spread = wcmps_panel.max(axis=2).astype(int) - wcmps_panel.min(axis=2)
+    assert (spread > 60).mean() > 0.05                      # coloured by speed (magma), not grey
+    # the DEM field is blank (white) above its free surface: no cell there is drawn
+    x_low, x_high, y_low, y_high = panels[1].get_images()[0].get_extent()
+    surface = report.obs.read_surfaces(folder / "data" / "reference")[0]
+    above = int(dem_panel.shape[0] * (y_high - 1000 * surface.height.max() - 5.0) / (y_high - y_low))
+    assert above > 10 and (dem_panel[:above] == 255).all()
+    assert (dem_panel[above:] != 255).any(axis=2).mean() > 0.3
+
+
+def test_a_report_without_particle_snapshots_shows_the_wcmps_field_and_says_so(one_case_report, tmp_path):
+    folder, _ = one_case_report
+    copy = tmp_path / "report"                                # no OUT/cases/<case>/vtk beside it
+    shutil.copytree(folder, copy)
+    primary = report._primary_case(_cases(copy))
+    for path in (copy / "data" / primary["case"]).glob("particles*"):
+        path.unlink()
+    report.render(copy)
+    text = (copy / "report.md").read_text()
+    assert f"as its coarse-grained field: no particle snapshots were found (OUT/cases/{primary['case']}/vtk/" in text
+    assert (copy / "snapshots.png").is_file() and (copy / "snapshots.pdf").is_file()
+    figure = report.plot_snapshots(copy, primary, tmp_path / "snapshots.png")
+    titles = [axis.get_title() for axis in figure.axes if axis.get_title()]
+    assert titles[0].startswith("WC-MPS field, t = ") and titles[1].startswith("DEM, t = ")
+    assert len({tuple(pixel) for pixel in _rgb(figure.axes[0]).reshape(-1, 3)}) > 50
+
+
+def test_a_render_maps_the_domain_onto_the_image():
+    import numpy as np
+    import pyvista
+
+    point = pyvista.PolyData(np.array([[0.025, 0.15, 0.0]]))
+    meshes = [(point, {"color": "red", "point_size": 5, "lighting": False})]
+    report._use_offscreen_rendering()
+    image, extent = report.render_view(meshes, (0.0, 0.1, 0.0, 0.2), pixels_per_metre=1000.0)
+    assert image.shape == (200, 100, 3) and extent == pytest.approx((0.0, 0.1, 0.0, 0.2))
+    red = np.argwhere((image[:, :, 0] > 200) & (image[:, :, 1] < 80))
+    assert len(red) > 0
+    row, column = red.mean(axis=0)
+    assert row == pytest.approx(200 - 150, abs=1.0) and column == pytest.approx(25, abs=1.0)
