@@ -2,15 +2,15 @@
 
 A table is described by a dict ``{key: Key(...)}``. :func:`check_table` returns a plain dict
 with defaults filled in, or raises :class:`~wcmps.errors.SceneError` with one line naming the
-dotted key and what would have been valid. Nothing here knows about physics; ``wcmps.scene``
-holds the schemas.
+dotted key and what would have been valid. Nothing here knows about physics: ``wcmps.scene``
+holds the scene's schemas and ``dem_reference.options`` the ``[dem]`` table's, both checked here.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 from .errors import SceneError
 
@@ -18,13 +18,28 @@ REQUIRED = object()  # sentinel: the key has no default
 
 
 @dataclass(frozen=True)
+class Rule:
+    """A condition a number must meet beyond its range, e.g. ``Rule(is_prime, "a prime")``.
+
+    holds(value) -> bool; what: the noun phrase of the message ("must be a prime in [range]");
+    why: said after it in brackets, if given.
+    """
+
+    holds: Callable[[Any], bool]
+    what: str
+    why: str = ""
+
+
+@dataclass(frozen=True)
 class Key:
     """One key of a table.
 
     kind: "float", "int", "str", "bool", "vec2" (two floats), "interval" (two increasing floats),
-    "str_list" or "float_or_auto".
+    "str_list", or "float_or_word": a float or the string ``word`` ("float_or_auto" is the same
+    with its default word "auto").
     low/high: inclusive bounds for numbers (None = unbounded); low_open/high_open make them
-    exclusive. choices: allowed strings (for "str" and each item of "str_list").
+    exclusive. choices: allowed strings (for "str" and each item of "str_list"). rule: a
+    further condition on a "float" or "int" value, checked after its range.
     """
 
     kind: str
@@ -36,6 +51,8 @@ class Key:
     choices: tuple[str, ...] = ()
     doc: str = ""
     unit: str = ""
+    word: str = "auto"
+    rule: Rule | None = None
 
     def range_text(self) -> str:
         if self.kind == "str_list":
@@ -65,13 +82,17 @@ def _in_range(spec: Key, value: float) -> bool:
 
 
 def _number(name: str, spec: Key, value: Any, integer: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SceneError(f"{name} = {value!r} must be a number in {spec.range_text()}")
-    if integer and not float(value).is_integer():
-        raise SceneError(f"{name} = {value!r} must be an integer in {spec.range_text()}")
+    kind_text = "an integer" if integer else "a number"
+    if (isinstance(value, bool) or not isinstance(value, (int, float))
+            or (integer and not float(value).is_integer())):
+        raise SceneError(f"{name} = {value!r} must be {kind_text} in {spec.range_text()}")
     if not _in_range(spec, float(value)):
         raise SceneError(f"{name} = {value!r} is out of range {spec.range_text()}")
-    return int(value) if integer else float(value)
+    number = int(value) if integer else float(value)
+    if spec.rule is not None and not spec.rule.holds(number):
+        why = f" ({spec.rule.why})" if spec.rule.why else ""
+        raise SceneError(f"{name} = {value!r} must be {spec.rule.what} in {spec.range_text()}{why}")
+    return number
 
 
 def _pair(name: str, spec: Key, value: Any) -> tuple[float, float]:
@@ -93,11 +114,11 @@ def check_value(name: str, spec: Key, value: Any) -> Any:
         return _number(name, spec, value)
     if spec.kind == "int":
         return _number(name, spec, value, integer=True)
-    if spec.kind == "float_or_auto":
-        if value == "auto":
-            return "auto"
+    if spec.kind in ("float_or_word", "float_or_auto"):
+        if value == spec.word:
+            return spec.word
         if isinstance(value, str):
-            raise SceneError(f"{name} = {value!r} must be \"auto\" or a number in {spec.range_text()}")
+            raise SceneError(f"{name} = {value!r} must be \"{spec.word}\" or a number in {spec.range_text()}")
         return _number(name, spec, value)
     if spec.kind == "bool":
         if not isinstance(value, bool):

@@ -86,3 +86,28 @@ def test_from_options_matches_the_bulk_density_and_takes_tan_of_the_angles():
         output_interval=0.05, grain_diameter=0.002, bulk_density=950.0,
         internal_friction_angle=0.35, wall_friction_angle=0.17, bed_friction_angle=0.17)
     assert explicit.particle_density == 2500.0
+
+
+def test_the_keys_are_declared_with_the_scene_schema_and_are_the_fields_of_dem_options():
+    import dataclasses
+
+    from dem_reference.options import describe_options
+    from wcmps.schema import Key
+
+    assert all(isinstance(spec, Key) for spec in DEM_OPTION_KEYS.values())
+    assert [field.name for field in dataclasses.fields(DemOptions)] == list(DEM_OPTION_KEYS)
+    lines = describe_options()
+    assert lines[0].startswith("restitution: normal coefficient of restitution") and "([0.05, 1]; default 0.5)" in lines[0]
+    assert any(line.startswith("seed: ") and "[10001, 2.14748e+09]" in line for line in lines)
+
+
+def test_a_prime_seed_out_of_range_and_a_non_integer_seed_are_refused_by_the_same_rules():
+    assert parse_dem_options({"seed": 10007}).seed == 10007                       # the first prime above 10000
+    with pytest.raises(SceneError, match=r"^dem.seed = 2147483659 is out of range \[10001, 2.14748e\+09\]$"):
+        parse_dem_options({"seed": 2147483659})                                    # a prime above 2**31 - 1
+    with pytest.raises(SceneError, match=r"^dem.seed = 10007.5 must be an integer in \[10001, 2.14748e\+09\]$"):
+        parse_dem_options({"seed": 10007.5})
+    with pytest.raises(SceneError) as caught:
+        parse_dem_options({"seed": 15485864})
+    assert str(caught.value) == ("dem.seed = 15485864 must be a prime in [10001, 2.14748e+09] "
+                                 "(LIGGGHTS seeds are primes above 10000)")
