@@ -8,6 +8,7 @@ as it arrives (:class:`dem_reference.liggghts_log.LogState`).
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import signal
@@ -17,6 +18,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
+
+from wcmps.logs import is_terminal
+from wcmps.progress import open_line
 
 from .liggghts_log import LogState, read_logs
 
@@ -77,20 +81,35 @@ def _environment(ranks: int) -> dict[str, str]:
 
 
 class Progress:
-    """A progress line on a stream: rewritten in place on a terminal, a line every
-    ``quiet_interval`` seconds otherwise (a log file should not fill with updates)."""
+    """The DEM run's progress line on a stream, drawn by tqdm (:func:`wcmps.progress.open_line`)::
 
-    def __init__(self, stream: TextIO | None, label: str = "dem",
-                 quiet_interval: float = 30.0) -> None:
+        [dem] discharge t =   0.1234 s [01:02:03, 1520 steps/s, 249237 particles, KE/particle 3.10e-08 J]
+
+    A line is drawn for a new thermo row: on a terminal the one line is redrawn in place at
+    most every ``refresh`` s and cut to the terminal's width; anywhere else (a log file, a
+    pipe) it is a line of its own at most every ``quiet_interval`` s, so that the log of an
+    hours-long run stays short. When the run enters a new stage, the stage it leaves ends with
+    its last row drawn and kept (a terminal keeps the line and draws the next stage's below).
+    Log records go to a terminal through ``tqdm.write`` (``wcmps.logs``), which clears the
+    line and draws it again below them."""
+
+    BAR_FORMAT = "{desc} [{elapsed}{postfix}]"
+
+    def __init__(self, stream: TextIO | None, label: str = "dem", quiet_interval: float = 10.0,
+                 refresh: float = 0.5, started: float | None = None) -> None:
+        """started: the wall time (the clock of ``update``'s ``now``) the run began, which the
+        elapsed time counts from (default: the first row's)."""
         self.stream = stream
+        self.started = started
         self.label = label
-        self.interactive = bool(stream is not None and hasattr(stream, "isatty")
-                                and stream.isatty())
-        self.interval = 0.5 if self.interactive else quiet_interval
-        self.last_shown = 0.0
+        self.interval = refresh if is_terminal(stream) else quiet_interval
+        self.last_shown = -math.inf
         self.samples: list[tuple[float, float]] = []  # (wall time, step) of new thermo rows
         self.rate = 0.0
-        self.width = 0
+        self.bar = None
+        self.row: dict[str, float] | None = None  # the last thermo row, drawn or not
+        self.row_stage = ""  # the stage it belongs to
+        self.pending = False  # True while that row is not drawn
 
     def steps_per_second(self, now: float, step: float) -> float:
         """Rate over the last ~10 s of thermo rows."""
@@ -103,30 +122,52 @@ class Progress:
             return 0.0
         return (last_step - first_step) / (last_time - first_time)
 
-    def update(self, state: LogState, now: float, force: bool = False) -> None:
+    def text(self) -> tuple[str, str]:
+        """(description, postfix) of the line for the last thermo row."""
+        row = self.row
+        description = f"[{self.label}] {self.row_stage:<9} t = {row['stage_time']:8.4f} s"
+        postfix = (f"{self.rate:.0f} steps/s, {int(row['atoms'])} particles, "
+                   f"KE/particle {row['kinetic_energy'] / max(row['atoms'], 1):.2e} J")
+        return description, postfix
+
+    def update(self, state: LogState, now: float) -> None:
+        """Take the state after a line of output (``now``: wall s): draw a new row if it is the
+        stage's first or the interval since the last draw has passed."""
         if self.stream is None or state.last_row is None:
             return
-        row = state.last_row
-        if not self.samples or row["step"] != self.samples[-1][1]:
-            self.rate = self.steps_per_second(now, row["step"])
-        if not force and now - self.last_shown < self.interval:
-            return
-        rate = self.rate
-        self.last_shown = now
-        text = (f"[{self.label}] {state.stage:<9} t = {row['stage_time']:8.4f} s  "
-                f"{rate:8.0f} steps/s  {int(row['atoms']):>8d} particles  "
-                f"KE/particle {row['kinetic_energy'] / max(row['atoms'], 1):.2e} J")
-        if self.interactive:
-            self.stream.write("\r" + text.ljust(self.width))
-            self.width = len(text)
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
+        if state.last_row is not self.row:
+            self.row, self.row_stage, self.pending = state.last_row, state.stage, True
+            if not self.samples or self.row["step"] != self.samples[-1][1]:
+                self.rate = self.steps_per_second(now, self.row["step"])
+        if state.stage != self.row_stage:  # the run left the stage of the last row
+            self.end_stage(now)
+        elif self.pending and (self.bar is None or now - self.last_shown >= self.interval):
+            self.draw(now)  # a stage's first row at once, then one per interval
 
-    def finish(self) -> None:
-        if self.stream is not None and self.interactive and self.width:
-            self.stream.write("\n")
-            self.stream.flush()
+    def draw(self, now: float) -> None:
+        description, postfix = self.text()
+        if self.bar is None:
+            if self.started is None:
+                self.started = now
+            self.bar = open_line(self.stream, self.BAR_FORMAT, elapsed=max(now - self.started, 0.0),
+                                 desc=description, postfix=postfix)
+        else:
+            self.bar.set_description_str(description, refresh=False)
+            self.bar.set_postfix_str(postfix, refresh=False)
+            self.bar.refresh()
+        self.last_shown, self.pending = now, False
+
+    def end_stage(self, now: float) -> None:
+        """Draw the last row if it was not, and end the line: the next row opens a new one."""
+        if self.pending:
+            self.draw(now)
+        if self.bar is not None:
+            self.bar.close()  # a terminal keeps the line (tqdm's leave), a log has it already
+            self.bar = None
+
+    def finish(self, now: float) -> None:
+        """The run ended: its last row drawn and the line ended."""
+        self.end_stage(now)
 
 
 def _failure_line(state: LogState, log_path: Path, return_code: int,
@@ -153,9 +194,9 @@ def run_liggghts(run_dir: str | Path, script: str, ranks: int = 1,
     run_dir = Path(run_dir)
     command = build_command(script, ranks, log_name, variables)
     state = LogState()
-    meter = Progress(progress, label=label)
     log_path = run_dir / log_name
     started = time.monotonic()
+    meter = Progress(progress, label=label, started=started)
     last_line = ""
     with open(run_dir / screen_name, "w") as screen:
         process = subprocess.Popen(command, cwd=run_dir, stdout=subprocess.PIPE,
@@ -183,8 +224,7 @@ def run_liggghts(run_dir: str | Path, script: str, ranks: int = 1,
             process.wait()
             raise
         finally:
-            meter.update(state, time.monotonic(), force=True)
-            meter.finish()
+            meter.finish(time.monotonic())
     wall_time = time.monotonic() - started
     if return_code != 0 or state.error is not None:
         raise LiggghtsError(_failure_line(state, log_path, return_code, last_line))

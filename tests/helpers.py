@@ -1,8 +1,14 @@
-"""Small scenes and lattices shared by the solver tests."""
+"""Small scenes and lattices shared by the solver tests, and terminals for the progress tests."""
 
 from __future__ import annotations
 
+import io
+import os
+import select
+import struct
+
 import numpy as np
+import pytest
 
 from wcmps import scene as scene_module
 
@@ -48,3 +54,28 @@ end_time = {end_time}
 output_interval = {output_interval}
 {extra_numerics}
 """
+
+
+class Terminal(io.StringIO):
+    """A stream that says it is a terminal (and has no size: tqdm falls back to 80 columns)."""
+
+    def isatty(self):
+        return True
+
+
+def sized_terminal(columns: int, rows: int):
+    """A pseudo-terminal of that size: (the stream to write to, a function that reads what came)."""
+    fcntl = pytest.importorskip("fcntl")
+    termios = pytest.importorskip("termios")
+    master, slave = os.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, columns, 0, 0))
+    stream = os.fdopen(slave, "w", encoding="utf-8")
+
+    def read() -> str:
+        stream.flush()
+        chunks = []
+        while select.select([master], [], [], 0.2)[0]:
+            chunks.append(os.read(master, 65536))
+        return b"".join(chunks).decode("utf-8")
+
+    return stream, read

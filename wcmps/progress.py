@@ -145,3 +145,19 @@ class Progress:
         self._bar.left = ""
         self._bar.close()
         self._bar = None
+
+
+def open_line(stream: TextIO, bar_format: str, elapsed: float = 0.0, **options) -> tqdm:
+    """A tqdm line on ``stream``, drawn now, that draws again only when told (``refresh()``;
+    no monitor thread, no time or count threshold): on a terminal one line redrawn in place,
+    as wide as the terminal and kept on close; anywhere else every draw a line of its own and
+    nothing on close. ``elapsed`` (s): wall time already spent, which tqdm's ``{elapsed}``
+    counts from. ``options`` go to tqdm (desc, postfix, total, ...). For progress other than
+    a simulated time against an end time (which :class:`Progress` draws), e.g. a DEM run's."""
+    terminal = is_terminal(stream)
+    bar = _Bar(file=stream, bar_format=bar_format, dynamic_ncols=terminal, mininterval=0, miniters=0,
+               leave=terminal, lines=not terminal, delay=1e-9, **options)  # delay: no draw in tqdm's __init__
+    bar.start_t -= elapsed
+    bar.delay = 0.0  # from now on a draw is a draw (and close ends the line)
+    bar.refresh()
+    return bar

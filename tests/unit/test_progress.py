@@ -4,19 +4,12 @@ in place and ended on close; the line says the simulated time and the step; no e
 is left before it rests on warmup seconds, and a stall that has left the window does not count."""
 
 import io
-import os
-import select
-import struct
 
 import pytest
 
+from tests.helpers import Terminal, sized_terminal
 from wcmps import progress as progress_module
 from wcmps.progress import Progress
-
-
-class Terminal(io.StringIO):
-    def isatty(self):
-        return True
 
 
 class Clock:
@@ -77,24 +70,6 @@ def test_a_terminal_line_is_redrawn_in_place_and_ended_on_close(clock):
     draws = [part for part in text.split("\r") if part.strip()]
     assert 15 <= len(draws) <= 19, len(draws)
     assert draws[-1].startswith("silo ") and "t = 0.0400/1 s" in draws[-1] and "step 400," in draws[-1]
-
-
-def sized_terminal(columns: int, rows: int):
-    """A pseudo-terminal of that size: (the stream to write to, a function that reads what came)."""
-    fcntl = pytest.importorskip("fcntl")
-    termios = pytest.importorskip("termios")
-    master, slave = os.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, columns, 0, 0))
-    stream = os.fdopen(slave, "w", encoding="utf-8")
-
-    def read() -> str:
-        stream.flush()
-        chunks = []
-        while select.select([master], [], [], 0.2)[0]:
-            chunks.append(os.read(master, 65536))
-        return b"".join(chunks).decode("utf-8")
-
-    return stream, read
 
 
 @pytest.mark.parametrize("rows", [40, 0])  # 0: a terminal that reports no height (an unsized pty)
