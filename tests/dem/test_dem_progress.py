@@ -6,9 +6,8 @@ printed above the line; and the runner's loop itself, on a stand-in liggghts pro
 
 import io
 import logging
+import os
 import sys
-
-import pytest
 
 from dem_reference.liggghts_log import LogState
 from dem_reference.runner import Progress, run_liggghts
@@ -107,7 +106,7 @@ def test_the_runner_follows_a_stand_in_liggghts(tmp_path, monkeypatch):
     output = "\n".join(screen_lines((("insert", 5), ("discharge", 5))))
     program.write_text(f"#!{sys.executable}\nprint({output!r})\n")
     program.chmod(0o755)
-    monkeypatch.setenv("PATH", f"{program.parent}:{__import__('os').environ['PATH']}")
+    monkeypatch.setenv("PATH", f"{program.parent}{os.pathsep}{os.environ['PATH']}")
     stream = io.StringIO()
     result = run_liggghts(tmp_path, "in.fake", progress=stream)
     assert result.version.startswith("LIGGGHTS (Version")
