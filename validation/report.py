@@ -2,14 +2,16 @@
 base64), built only from the files of a report folder (``validation.campaign``):
 campaign.json, cases.csv, metrics.csv, convergence.csv and the observables under data/. Every
 number and curve shown is read back from those CSVs, so the report and its data cannot
-disagree. The report is a list of blocks (heading, paragraph, table, figure) rendered twice,
-as Markdown and as HTML; tables are pandas DataFrames, rendered by pandas.
+disagree. The one input from outside the folder, the WC-MPS particle snapshots that the
+snapshot figure shows, is first copied into data/<case>/ (:func:`stage_particle_snapshots`).
+The report is a list of blocks (heading, paragraph, table, figure) rendered twice, as
+Markdown and as HTML; tables are pandas DataFrames, rendered by pandas.
 
 Figures are meant for a paper's supplement as they are: every PNG has a PDF (vector) beside
-it; WC-MPS and DEM differ in colour and in line style (solid colour-blind-safe colours
-against black dashed); the surface panels share one height range; the text names no machine
-path (the reference by its path in the repository) and gives the versions of wcmps and of the
-LIGGGHTS that made the reference.
+it (the snapshots are VTK renders: raster panels inside vector axes); WC-MPS and DEM differ in
+colour and in line style (solid colour-blind-safe colours against black dashed); the surface
+panels share one height range; the text names no machine path (the reference by its path in
+the repository) and gives the versions of wcmps and of the LIGGGHTS that made the reference.
 """
 
 from __future__ import annotations
