@@ -7,6 +7,10 @@ solver convention) and :func:`coarse_grain` (depth-averaged fields, ``.vti``) ->
 :func:`reduce_to_reference`. :func:`run_reference` does it all; :func:`main` is ``wcmps dem``.
 """
 
+# Marks this package as wcmps's own (the name "dem_reference" is generic): the command line refuses
+# to run with a package of this name that lacks it (wcmps.cli.foreign_package).
+WCMPS_LAYER = "dem_reference"
+
 from .coarse_grain import Fields, Grid, coarse_grain, read_field_series, read_fields
 from .dem_setup import DemSetup, hertz_static_overlap, rayleigh_time
 from .discharge import read_discharge_csv, steady_discharge_rate

@@ -7,6 +7,10 @@ velocity profiles and discharge, from both codes' VTK series by the same functio
 ``campaign`` (cases and studies, run on local processes or a Dask cluster).
 """
 
+# Marks this package as wcmps's own (the name "validation" is generic): the command line refuses
+# to run with a package of this name that lacks it (wcmps.cli.foreign_package).
+WCMPS_LAYER = "validation"
+
 
 class ValidationError(ValueError):
     """Input a validation cannot use (a missing reference, a VTK series without a field it

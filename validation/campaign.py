@@ -66,6 +66,7 @@ from . import metrics
 from . import observables as obs
 from .granular_slopes import TABLE1 as HERSCHEL_BULKLEY_TABLE1
 
+PACKAGES_ROOT = Path(__file__).resolve().parents[1]  # the repository, or the site folder of an install
 CASE_DIR = Path(__file__).resolve().parent / "cases" / "silo"
 DEFAULT_SCENE = CASE_DIR / "scene.toml"
 DEFAULT_REFERENCE = CASE_DIR / "reference"
@@ -645,6 +646,18 @@ def _swap_in(staging: Path, final: Path) -> None:
     shutil.rmtree(older)
 
 
+def recorded_path(path: str | Path) -> str:
+    """``path`` as campaign.json records it: relative to the folder that holds the packages when
+    inside it (the stored reference is ``validation/cases/silo/reference`` in a checkout and in an
+    installed wheel alike), so that neither the json nor the report shows this machine's path; a
+    folder elsewhere (a user's own reference) by its absolute path."""
+    resolved = Path(path).resolve()
+    try:
+        return resolved.relative_to(PACKAGES_ROOT).as_posix()
+    except ValueError:
+        return str(resolved)
+
+
 def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENCE, out: str | Path = DEFAULT_OUT,
                  study: str | None = None, workers: int | None = None, threads: int | None = None,
                  scheduler: str | None = None, band: float = obs.DEFAULT_BAND,
@@ -691,7 +704,8 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
                         for case in cases]
 
             context = {"study": study, "study_label": STUDIES[study].label if study else None,
-                       "reference": str(reference.folder), "reference_wall_seconds": reference.metadata.get("wall_time_s"),
+                       "reference": recorded_path(reference.folder),
+                       "reference_wall_seconds": reference.metadata.get("wall_time_s"),
                        "reference_ranks": reference.metadata.get("ranks"), "reference_depth_m": reference.depth,
                        "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
                        "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,

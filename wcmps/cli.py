@@ -1,5 +1,14 @@
 """Command line: ``wcmps run``, ``wcmps validate``, ``wcmps campaign`` and ``wcmps dem``.
 
+This module is the application shell: argument parsing and subcommand dispatch, above the three
+layers of the distribution (the core ``wcmps``: scene, solver, output; ``dem_reference``;
+``validation``). It lives in the ``wcmps`` folder only so that the console script, ``python -m
+wcmps`` and ``python -m wcmps.cli`` keep their names; no other module of ``wcmps`` imports it,
+and it is the one module of ``wcmps`` that imports the layers above the core (checked by
+tests/regression/test_layering.py). It imports them only inside the handlers, after
+:func:`foreign_package` made sure that the installed ``validation`` and ``dem_reference`` are
+this distribution's, not another project's of the same name.
+
 Errors a user can fix (a bad scene, a missing file) print one line ``wcmps: error: ...`` and
 exit with status 2; a run that blows up prints its message and exits with status 3.
 Status lines go through the ``wcmps`` logger (``wcmps.logs``): ``--log-level`` chooses what
@@ -10,6 +19,7 @@ the results it prints on stdout.
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import sys
 from pathlib import Path
@@ -24,6 +34,35 @@ EXIT_FAILED_RUN = 3
 EXIT_INTERRUPTED = 130
 
 log = logs.logger
+
+# The distribution's other top-level packages. Their names are generic (``validation`` is also an
+# unrelated project on the package index), so each carries WCMPS_LAYER = its own name, and the
+# shell refuses to run with a package of that name that lacks it.
+OWN_PACKAGES = ("dem_reference", "validation")
+
+
+def foreign_package(name: str) -> str | None:
+    """None when the top-level package ``name`` that Python imports is this distribution's;
+    otherwise the one-line reason (another project's package of the same name earlier on the
+    path, or over ours in the same site folder)."""
+    try:
+        module = importlib.import_module(name)
+    except ImportError as exc:
+        return f"the package {name!r} cannot be imported ({exc}); reinstall wcmps"
+    if getattr(module, "WCMPS_LAYER", None) == name:
+        return None
+    where = Path(module.__file__).parent if getattr(module, "__file__", None) else \
+        ", ".join(getattr(module, "__path__", None) or ["an unknown place"])
+    return (f"the package {name!r} imported from {where} is not wcmps's (another distribution installs "
+            "the same name); install wcmps in its own virtual environment")
+
+
+def check_own_packages() -> None:
+    """SceneError (one line) unless every package of :data:`OWN_PACKAGES` is ours."""
+    for name in OWN_PACKAGES:
+        reason = foreign_package(name)
+        if reason is not None:
+            raise SceneError(reason)
 
 
 def positive_finite(option: str, value: float | None) -> None:
@@ -270,18 +309,24 @@ def main(argv: list[str] | None = None) -> int:
     if argv[:1] == ["dem"]:
         logs.configure()  # the DEM parser sets the level of its own --log-level
         try:
+            check_own_packages()
             return _dem(argv[1:])
         except SceneError as exc:
             log.error("%s", exc)
             return EXIT_USAGE
-    from validation import ValidationError  # the validation layer's one-line errors
-
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv)  # --help and --version end here, before any layer is imported
     logs.configure(getattr(args, "log_level", "info"))
     if not getattr(args, "handler", None):
         parser.print_help()
         return EXIT_USAGE
+    try:  # every command reads scenes, and a scene's [dem] table is checked by dem_reference
+        check_own_packages()
+    except SceneError as exc:
+        log.error("%s", exc)
+        return EXIT_USAGE
+    from validation import ValidationError  # the validation layer's one-line errors
+
     try:
         return args.handler(args)
     except (SceneError, ValidationError) as exc:
