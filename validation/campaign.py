@@ -658,6 +658,17 @@ def recorded_path(path: str | Path) -> str:
         return str(resolved)
 
 
+def recorded_command(argv: Sequence[str]) -> str:
+    """The command line as campaign.json records it: the program by its name (``wcmps`` for the
+    console script and for ``python -m wcmps``/``wcmps.cli``, whose argv[0] is this machine's path
+    of the module), the arguments as they were typed."""
+    if not argv:
+        return ""
+    program = Path(argv[0])
+    shell = program.parent.name == "wcmps" and program.name in ("__main__.py", "cli.py")
+    return " ".join(["wcmps" if shell else program.name, *argv[1:]])
+
+
 def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENCE, out: str | Path = DEFAULT_OUT,
                  study: str | None = None, workers: int | None = None, threads: int | None = None,
                  scheduler: str | None = None, band: float = obs.DEFAULT_BAND,
@@ -710,7 +721,7 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
                        "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
                        "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,
                        "campaign_wall_seconds": time.perf_counter() - started, "executor": executor,
-                       "command": " ".join(sys.argv) if sys.argv else "",
+                       "command": recorded_command(sys.argv),
                        # the versions behind the numbers, for the report (None: not recorded)
                        "wcmps_version": wcmps_version, "liggghts_version": reference.metadata.get("liggghts_version")}
             # a report.partial left by an earlier campaign that failed while writing it is ours to replace
