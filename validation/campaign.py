@@ -66,6 +66,7 @@ from . import metrics
 from . import observables as obs
 from .granular_slopes import TABLE1 as HERSCHEL_BULKLEY_TABLE1
 
+PACKAGES_ROOT = Path(__file__).resolve().parents[1]  # the repository, or the site folder of an install
 CASE_DIR = Path(__file__).resolve().parent / "cases" / "silo"
 DEFAULT_SCENE = CASE_DIR / "scene.toml"
 DEFAULT_REFERENCE = CASE_DIR / "reference"
@@ -645,6 +646,29 @@ def _swap_in(staging: Path, final: Path) -> None:
     shutil.rmtree(older)
 
 
+def recorded_path(path: str | Path) -> str:
+    """``path`` as campaign.json records it: relative to the folder that holds the packages when
+    inside it (the stored reference is ``validation/cases/silo/reference`` in a checkout and in an
+    installed wheel alike), so that neither the json nor the report shows this machine's path; a
+    folder elsewhere (a user's own reference) by its absolute path."""
+    resolved = Path(path).resolve()
+    try:
+        return resolved.relative_to(PACKAGES_ROOT).as_posix()
+    except ValueError:
+        return str(resolved)
+
+
+def recorded_command(argv: Sequence[str]) -> str:
+    """The command line as campaign.json records it: the program by its name (``wcmps`` for the
+    console script and for ``python -m wcmps``/``wcmps.cli``, whose argv[0] is this machine's path
+    of the module), the arguments as they were typed."""
+    if not argv:
+        return ""
+    program = Path(argv[0])
+    shell = program.parent.name == "wcmps" and program.name in ("__main__.py", "cli.py")
+    return " ".join(["wcmps" if shell else program.name, *argv[1:]])
+
+
 def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENCE, out: str | Path = DEFAULT_OUT,
                  study: str | None = None, workers: int | None = None, threads: int | None = None,
                  scheduler: str | None = None, band: float = obs.DEFAULT_BAND,
@@ -691,12 +715,13 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
                         for case in cases]
 
             context = {"study": study, "study_label": STUDIES[study].label if study else None,
-                       "reference": str(reference.folder), "reference_wall_seconds": reference.metadata.get("wall_time_s"),
+                       "reference": recorded_path(reference.folder),
+                       "reference_wall_seconds": reference.metadata.get("wall_time_s"),
                        "reference_ranks": reference.metadata.get("ranks"), "reference_depth_m": reference.depth,
                        "kernel_width_m": reference.kernel_width, "grid_spacing_m": reference.grid.spacing,
                        "plan": {**asdict(plan), "steady_window": list(window)}, "note": note,
                        "campaign_wall_seconds": time.perf_counter() - started, "executor": executor,
-                       "command": " ".join(sys.argv) if sys.argv else "",
+                       "command": recorded_command(sys.argv),
                        # the versions behind the numbers, for the report (None: not recorded)
                        "wcmps_version": wcmps_version, "liggghts_version": reference.metadata.get("liggghts_version")}
             # a report.partial left by an earlier campaign that failed while writing it is ours to replace
