@@ -16,7 +16,7 @@ from .dem_setup import DemSetup, hertz_static_overlap, rayleigh_time
 from .discharge import read_discharge_csv, steady_discharge_rate
 from .dumps import read_dump, read_particle_vtu, write_particle_series
 from .liggghts_input import write_run_directory
-from .options import DemOptions, parse_dem_options
+from wcmps.dem_options import DemOptions, parse_dem_options
 from .pipeline import main, reduce_to_reference, run_reference
 from .runner import LiggghtsError, run_liggghts
 

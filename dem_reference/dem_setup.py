@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from wcmps.errors import SceneError
 
-from .options import MATCH_BULK, DemOptions, is_prime
+from wcmps.dem_options import MATCH_BULK, DemOptions, is_prime
 
 STANDARD_GRAVITY = 9.81  # m/s^2, the scenes' |g|
 # LIGGGHTS needs about 1 kB per grain and the default 250,000-grain silo takes hours on 2
@@ -82,7 +82,7 @@ class DemSetup:
     """Everything the LIGGGHTS reference run needs, SI units (m, s, kg, Pa, J).
 
     Defaults are the validation silo (METHOD.md section 8, Table 1) with the ``[dem]``
-    defaults of :mod:`dem_reference.options`.
+    defaults of :mod:`wcmps.dem_options`.
     """
 
     # geometry (m); the orifice is a slot across the full depth, centred at orifice_center

@@ -298,7 +298,9 @@ class _Panel:
 
 def _particle_panel(title: str, surface, snapshot_path: Path, point_size: float) -> _Panel:
     """A particle snapshot as points: granular particles coloured by speed, wall and ghost
-    particles grey, each a disc of ``point_size`` pixels, unlit so that a colour is a speed."""
+    particles grey, each a square of ``point_size`` pixels (1.5 spacings, so that the
+    squares tile the material as ParaView's Points representation does: discs leave gaps that
+    the panel's downsampling turns into stripes), unlit so that a colour is a speed."""
     import pyvista
 
     snapshot = pyvista.read(snapshot_path)
@@ -307,7 +309,7 @@ def _particle_panel(title: str, surface, snapshot_path: Path, point_size: float)
     speed = np.linalg.norm(np.asarray(snapshot.point_data["velocity"], dtype=float)[:, :2], axis=1)
     grains, walls = pyvista.PolyData(points[granular]), pyvista.PolyData(points[~granular])
     grains.point_data["speed"] = speed[granular]
-    look = {"render_points_as_spheres": True, "point_size": point_size, "lighting": False}
+    look = {"render_points_as_spheres": False, "point_size": point_size, "lighting": False}
     meshes = [(walls, {**look, "color": WALL_GREY}), (grains, {**look, "scalars": "speed", "cmap": SNAPSHOT_COLOURS})]
     bounds = tuple(walls.bounds[:4]) if walls.n_points else None
     inside = speed[granular][points[granular, 1] >= 0.0]
@@ -384,7 +386,7 @@ def _snapshot_panels(folder: Path, case: dict, point_size_per_metre: float) -> l
                 for label, side in (("DEM", reference), ("WC-MPS", run))}
     snapshots = read_pvd(particle_snapshots(folder, case)) if particle_snapshots(folder, case).is_file() else []
     # a particle stands for the l0 x l0 cell around it
-    point_size = max(1.0, number(case["l0_m"]) * point_size_per_metre)
+    point_size = max(1.0, math.ceil(1.5 * number(case["l0_m"]) * point_size_per_metre))
     panels = []
     for t in _snapshot_times(folder):
         if snapshots:
@@ -487,6 +489,8 @@ def repository_path(path: str | Path) -> str:
     packages' folder) when inside it, e.g. ``validation/cases/silo/reference``; otherwise
     only its folder name, since a machine's absolute path means nothing to a reader."""
     path = Path(path)
+    if not path.is_absolute():  # campaign.json already records it relative to the packages' folder
+        return path.as_posix()
     try:
         return path.resolve().relative_to(REPOSITORY).as_posix()
     except ValueError:

@@ -298,7 +298,7 @@ class Scene:
     material: Material
     numerics: Numerics
     settling: Settling | None
-    dem: Any  # dem_reference.options.DemOptions: the DEM reference's own options ([dem] table)
+    dem: Any  # wcmps.dem_options.DemOptions: the DEM reference's own options ([dem] table)
     raw: Mapping[str, Any]  # the TOML as read, for copying next to the output
     source: str  # path of the file it came from, or "<string>"
 
@@ -397,7 +397,7 @@ def from_dict(raw: dict[str, Any], source: str = "<dict>") -> Scene:
                              f"settling.max_time = {settling.max_time:g} s")
         if geometry.orifice is None:
             raise SceneError("[settling] needs a [geometry.orifice] to keep closed while the material settles")
-    from dem_reference.options import parse_dem_options  # checked here too: no bad key goes unnoticed
+    from .dem_options import parse_dem_options  # checked here too: no bad key goes unnoticed
 
     dem = parse_dem_options(raw.get("dem"))
     return Scene(name=head["name"], description=head["description"], geometry=geometry,

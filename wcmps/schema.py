@@ -3,7 +3,7 @@
 A table is described by a dict ``{key: Key(...)}``. :func:`check_table` returns a plain dict
 with defaults filled in, or raises :class:`~wcmps.errors.SceneError` with one line naming the
 dotted key and what would have been valid. Nothing here knows about physics: ``wcmps.scene``
-holds the scene's schemas and ``dem_reference.options`` the ``[dem]`` table's, both checked here.
+holds the scene's schemas and ``wcmps.dem_options`` the ``[dem]`` table's, both checked here.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ import pytest
 from wcmps.errors import SceneError
 
 from dem_reference.dem_setup import DemSetup
-from dem_reference.options import DEM_OPTION_KEYS, MATCH_BULK, DemOptions, parse_dem_options
+from wcmps.dem_options import DEM_OPTION_KEYS, MATCH_BULK, DemOptions, parse_dem_options
 
 
 def test_missing_table_gives_the_stated_defaults():
@@ -91,7 +91,7 @@ def test_from_options_matches_the_bulk_density_and_takes_tan_of_the_angles():
 def test_the_keys_are_declared_with_the_scene_schema_and_are_the_fields_of_dem_options():
     import dataclasses
 
-    from dem_reference.options import describe_options
+    from wcmps.dem_options import describe_options
     from wcmps.schema import Key
 
     assert all(isinstance(spec, Key) for spec in DEM_OPTION_KEYS.values())

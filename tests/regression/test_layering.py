@@ -27,10 +27,9 @@ REPOSITORY = Path(wcmps.__file__).resolve().parents[1]
 SHELL = {"wcmps.cli", "wcmps.__main__"}
 LAYERS_ABOVE_THE_CORE = ("validation", "dem_reference")
 
-# Upward imports of the core that are known and not yet removed, as (module, imported module).
-# wcmps.scene checks a scene's [dem] table with dem_reference.options (inside from_dict): the
-# table's schema belongs with the scene's own once both use one schema mechanism (issue 14).
-KNOWN_UPWARD_IMPORTS = {("wcmps.scene", "dem_reference.options")}
+# Upward imports of the core that are known and not yet removed, as (module, imported module):
+# none since the [dem] table's schema moved into the core with the scene's (wcmps.dem_options).
+KNOWN_UPWARD_IMPORTS: set[tuple[str, str]] = set()
 
 WALK_AND_IMPORT = r"""
 import importlib, json, pkgutil, sys
