@@ -134,7 +134,9 @@ RHEOLOGY_VARIANTS = {
 # shifting with A = 0.5 (wcmps.shifting; the coefficient at which the periodic mu(I) incline of
 # validation.bagnold holds a steady flow, where A = 2 sets the layer bouncing); both together;
 # "stress" the viscous force as the divergence of each particle's own stress with its hourglass
-# term (numerics.viscous_form, wcmps.stress_divergence), without and with the shifting.
+# term (numerics.viscous_form, wcmps.stress_divergence), without and with the shifting;
+# "corrected_pressure" the pressure gradient renormalised by each particle's moment matrix
+# (numerics.pressure_gradient_operator; issue 11: it narrows the kernel-radius spread of the rate).
 SHIFTING = {"numerics.particle_shifting": "fickian", "numerics.shifting_coefficient": 0.5}
 OPERATOR_VARIANTS = {
     "mps": {},
@@ -143,6 +145,7 @@ OPERATOR_VARIANTS = {
     "corrected_shifted": {"numerics.strain_rate_operator": "corrected", **SHIFTING},
     "stress": {"numerics.viscous_form": "stress"},
     "stress_shifted": {"numerics.viscous_form": "stress", **SHIFTING},
+    "corrected_pressure": {"numerics.pressure_gradient_operator": "corrected"},
 }
 
 

@@ -424,12 +424,14 @@ def test_a_rheology_variant_runs_its_law_and_keeps_the_rest_of_the_scene():
 
 def test_an_operators_variant_changes_only_the_particle_operators():
     """The operators study sets the strain-rate operator, the particle shifting and the viscous
-    form and nothing else; "mps" is the scene itself."""
+    form, or the pressure gradient, and nothing else; "mps" is the scene itself."""
     base = campaign._load_scene(campaign.study_cases(None)[0])
-    mps, corrected, shifted, both, stress, stress_shifted = (campaign._load_scene(case)
-                                                             for case in campaign.study_cases("operators"))
+    mps, corrected, shifted, both, stress, stress_shifted, pressure = (
+        campaign._load_scene(case) for case in campaign.study_cases("operators"))
     assert mps.numerics == base.numerics
-    for variant in (corrected, shifted, both, stress, stress_shifted):
+    assert base.numerics.pressure_gradient_operator == "mps"
+    assert dataclasses.replace(pressure.numerics, pressure_gradient_operator="mps") == base.numerics
+    for variant in (corrected, shifted, both, stress, stress_shifted, pressure):
         assert variant.geometry == base.geometry and variant.material == base.material
     assert base.numerics.viscous_form == "laplacian"
     assert dataclasses.replace(stress.numerics, viscous_form="laplacian") == base.numerics
