@@ -432,6 +432,13 @@ def _outcome_line(outcome: CaseOutcome) -> str:
             + (f" ({outcome.message})" if outcome.message else ""))
 
 
+def _finished_line(outcome: CaseOutcome, finished: int, total: int) -> str:
+    """The status line of a case as it finishes: its status and the count, the timing and the
+    details being the results' line (``_outcome_line``), printed once at the end."""
+    detail = f" ({outcome.message})" if outcome.status != "complete" and outcome.message else ""
+    return f"{outcome.case.name}: {outcome.status}, {finished} of {total} case(s) finished{detail}"
+
+
 class CampaignInterrupted(Exception):
     """SIGINT/SIGTERM stopped the campaign; ``outcomes`` are the cases as they ended (complete,
     interrupted with a checkpoint, cancelled before they started)."""
@@ -484,7 +491,7 @@ def run_local(jobs: list[tuple], workers: int, threads: int, progress: bool, rer
             done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             for future in done:
                 outcomes[futures[future]] = _collect(future, jobs[futures[future]])
-                _say(progress, _outcome_line(outcomes[futures[future]]))
+                _say(progress, _finished_line(outcomes[futures[future]], len(outcomes), len(jobs)))
             if interrupts.requested and pending:
                 _say(progress, f"{interrupts.requested}: cancelling the queued cases, interrupting the running ones")
                 for future in pending:
@@ -581,7 +588,7 @@ def run_dask(jobs: list[tuple], address: str, threads: int | None, progress: boo
             for future in done:
                 index = order[future.key]
                 outcomes[index] = _collect(future, jobs[index])
-                _say(progress, _outcome_line(outcomes[index]))
+                _say(progress, _finished_line(outcomes[index], len(outcomes), len(jobs)))
         if interrupts.requested:
             client.cancel(list(pending))
             for future in pending:
@@ -696,6 +703,7 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
     for name, scene in scenes.items():
         check_times(plan, end_times[name], scene.numerics.output_interval, reference)
     window = obs.steady_window(min(end_time, float(reference.discharge.time[-1])), plan.steady_start, plan.steady_end)
+    _say(progress, f"reducing the DEM reference {recorded_path(reference.folder)} to the observables")
     reference_observed = obs.observe_reference(reference, plan, window)
     # the scheduler is reached before anything is written: one that cannot be leaves OUT as it was
     client = connect_scheduler(scheduler) if scheduler else None
@@ -729,6 +737,7 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
                        "wcmps_version": wcmps_version, "liggghts_version": reference.metadata.get("liggghts_version")}
             # a report.partial left by an earlier campaign that failed while writing it is ours to replace
             shutil.rmtree(staging, ignore_errors=True)
+            _say(progress, "scoring the cases and writing the report (figures; snapshots rendered by VTK)")
             scores = write_report_folder(staging, reference_observed, outcomes, context)
             _swap_in(staging, final)
     finally:

@@ -214,7 +214,11 @@ def test_validate_silo_is_the_default_campaign(tiny_scene, self_reference, tmp_p
     # OUT/wcmps.log: the campaign's status lines (quiet on the terminal) and its results
     log = (tmp_path / "wcmps.log").read_text()
     assert "INFO wcmps.campaign: 1 case(s) on 1 local process(es), 1 thread(s) each" in log
-    assert "INFO wcmps.campaign: silo: complete in " in log and "INFO wcmps.campaign: report: " in log
+    assert "INFO wcmps.campaign: silo: complete, 1 of 1 case(s) finished" in log
+    assert "INFO wcmps.campaign: scoring the cases and writing the report" in log
+    assert "INFO wcmps.campaign: report: " in log
+    # the completion line with its timing is printed once, with the results
+    assert log.count("silo: complete in ") == 1 and printed.out.count("silo: complete in ") == 1
     assert "campaign:" not in printed.err
     # the case's run, in its worker, has its own log
     assert "DEBUG wcmps: run complete at step" in (tmp_path / "cases" / "silo" / "wcmps.log").read_text()
