@@ -9,11 +9,11 @@ Time is discharge time: the step counter is reset when the orifice opens.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from .liggghts_log import LogState
 
@@ -53,19 +53,18 @@ def discharge_record(state: LogState, timestep: float) -> DischargeRecord:
 
 
 def write_discharge_csv(path: str | Path, record: DischargeRecord) -> None:
-    """CSV with the header time_s, discharged_mass_kg, mass_in_silo_kg."""
-    with open(path, "w", newline="") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(CSV_COLUMNS)
-        for row in zip(record.time, record.discharged_mass, record.mass_in_silo):
-            writer.writerow([f"{value:.10g}" for value in row])
+    """CSV with the header time_s, discharged_mass_kg, mass_in_silo_kg; ten significant digits."""
+    columns = (record.time, record.discharged_mass, record.mass_in_silo)
+    frame = pd.DataFrame({name: np.asarray(values, dtype=float) for name, values in zip(CSV_COLUMNS, columns)})
+    # "\r\n": the csv module's line end, which the stored references have (a rewrite is byte-identical)
+    frame.to_csv(path, index=False, float_format="%.10g", na_rep="nan", lineterminator="\r\n")
 
 
 def read_discharge_csv(path: str | Path) -> DischargeRecord:
     """Inverse of :func:`write_discharge_csv`."""
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return DischargeRecord(time=data[:, 0], discharged_mass=data[:, 1],
-                           mass_in_silo=data[:, 2])
+    frame = pd.read_csv(path)
+    time, discharged, inside = (frame[name].to_numpy(dtype=float, copy=True) for name in CSV_COLUMNS)
+    return DischargeRecord(time=time, discharged_mass=discharged, mass_in_silo=inside)
 
 
 def default_window(record: DischargeRecord, start_fraction: float = 0.2,

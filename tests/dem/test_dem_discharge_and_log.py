@@ -1,5 +1,8 @@
 """Reading LIGGGHTS output (markers, thermo rows, errors) and the discharge rate fit."""
 
+import csv
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -68,6 +71,25 @@ def test_discharge_record_from_thermo_and_csv_round_trip(tmp_path):
         "time_s,discharged_mass_kg,mass_in_silo_kg"
     back = read_discharge_csv(tmp_path / "discharge.csv")
     assert back.mass_in_silo == pytest.approx(record.mass_in_silo, rel=1e-9)
+
+
+STORED_REFERENCES = Path(__file__).resolve().parents[2] / "validation" / "cases" / "silo"
+
+
+def test_the_stored_references_read_bit_for_bit_and_rewrite_byte_for_byte(tmp_path):
+    """Each stored reference's discharge.csv reads as Python's float() reads its cells, and
+    writing what was read gives the very same file (ten significant digits, CRLF line ends)."""
+    paths = sorted(STORED_REFERENCES.glob("reference*/discharge.csv"))
+    assert len(paths) >= 2  # reference and reference_depth20 ship with the code
+    for path in paths:
+        with open(path, newline="") as stream:
+            rows = list(csv.DictReader(stream))
+        record = read_discharge_csv(path)
+        for name, values in (("time_s", record.time), ("discharged_mass_kg", record.discharged_mass),
+                             ("mass_in_silo_kg", record.mass_in_silo)):
+            assert np.array_equal(values, [float(row[name]) for row in rows]), (path, name)
+        write_discharge_csv(tmp_path / "discharge.csv", record)
+        assert (tmp_path / "discharge.csv").read_bytes() == path.read_bytes(), path
 
 
 def _synthetic(rate=0.8, delay=0.05, initial=1.6):
