@@ -15,12 +15,12 @@ thereby ignored, as they are by an observer of the experiment's leading edge.
 
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from wcmps import logs
 from wcmps.errors import SimulationError
@@ -42,13 +42,9 @@ class Experiment:
 
 def read_martin_moyce(path: Path = DATA_FILE) -> dict[str, Experiment]:
     """The digitised series of the CSV (comment lines start with '#'), keyed by case name."""
-    rows: dict[str, list[tuple[float, float]]] = {}
-    with open(path, newline="") as handle:
-        reader = csv.DictReader(line for line in handle if not line.startswith("#"))
-        for row in reader:
-            rows.setdefault(row["case"], []).append((float(row["T"]), float(row["Z"])))
-    return {case: Experiment(case, np.array([t for t, _ in pts]), np.array([z for _, z in pts]))
-            for case, pts in rows.items()}
+    table = pd.read_csv(path, comment="#", dtype={"case": str})
+    return {case: Experiment(case, *(rows[name].to_numpy(dtype=float, copy=True) for name in ("T", "Z")))
+            for case, rows in table.groupby("case", sort=False)}
 
 
 def front_position(position: np.ndarray, number_density: np.ndarray, n0: float, l0: float) -> float:
@@ -136,6 +132,19 @@ def plot(comparisons: list[Comparison], times, fronts, column_width, gravity, ex
     plt.close(fig)
 
 
+FRONT_FORMATS = {"time_s": "{:.6f}", "front_m": "{:.6f}", "T": "{:.4f}", "Z": "{:.4f}"}
+
+
+def write_front_csv(path: Path, times: np.ndarray, fronts: np.ndarray, column_width: float, gravity: float) -> None:
+    """front.csv: time (s), front x (m) (n,) and their dimensionless T, Z, each in its FRONT_FORMATS format."""
+    times, fronts = np.asarray(times, dtype=float), np.asarray(fronts, dtype=float)
+    frame = pd.DataFrame({"time_s": times, "front_m": fronts, "T": times * np.sqrt(2 * gravity / column_width),
+                          "Z": fronts / column_width})
+    text = frame.apply(lambda column: column.map(FRONT_FORMATS[column.name].format))
+    # "\r\n": the csv module's line end, so that the file is byte for byte what it was
+    text.to_csv(path, index=False, lineterminator="\r\n")
+
+
 def validate(scene, out_dir: Path, show_progress: bool = True) -> dict:
     """Run the dam-break ``scene``, extract the front from its VTK series, compare with the
     experiment and write OUT/front.csv, OUT/front.png (and .pdf) and OUT/summary.json. Returns the
@@ -156,12 +165,7 @@ def validate(scene, out_dir: Path, show_progress: bool = True) -> dict:
     gravity = float(np.hypot(*scene.numerics.gravity))
     comparisons = [compare(times, fronts, column_width, scene.geometry.width, gravity, e) for e in experiments.values()]
 
-    with open(out_dir / "front.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["time_s", "front_m", "T", "Z"])
-        for t, x in zip(times, fronts):
-            writer.writerow([f"{t:.6f}", f"{x:.6f}", f"{t * np.sqrt(2 * gravity / column_width):.4f}",
-                             f"{x / column_width:.4f}"])
+    write_front_csv(out_dir / "front.csv", times, fronts, column_width, gravity)
     plot(comparisons, times, fronts, column_width, gravity, experiments, out_dir / "front.png")
     summary = {
         "case": "dam_break",
