@@ -42,7 +42,6 @@ curve (t, M) stored as point coordinates is no geometry a VTK viewer can use);
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from dataclasses import dataclass
@@ -50,6 +49,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
+import pandas as pd
 
 from dem_reference.coarse_grain import Fields, Grid, coarse_grain, read_fields, write_fields
 from wcmps.vtk_io import read_pvd, write_pvd
@@ -365,18 +365,26 @@ def particle_fields(run: ParticleRun, times: Iterable[float], grid: Grid, width:
     return fields
 
 
-def _columns(path: Path, needed: Sequence[str]) -> dict[str, np.ndarray]:
-    """Named float columns of a CSV; ValidationError if the file or a column is missing."""
+def _columns(path: Path, needed: Sequence[str]) -> pd.DataFrame:
+    """The named columns of a CSV as floats (rows in file order); ValidationError if the file is
+    missing, has no rows or lacks a column."""
     if not path.is_file():
         raise ValidationError(f"{path} is missing")
-    with open(path, newline="") as stream:
-        rows = list(csv.DictReader(stream))
-    header = set(rows[0]) if rows else set()
-    missing = [name for name in needed if name not in header]
-    if missing or not rows:
+    try:
+        frame = pd.read_csv(path)
+    except pd.errors.EmptyDataError:  # not even a header
+        frame = pd.DataFrame()
+    missing = [name for name in needed if name not in frame.columns]
+    if missing or frame.empty:
         raise ValidationError(f"{path} has no rows or no column {(missing or needed)[0]!r} (needs "
                               f"{', '.join(needed)})")
-    return {name: np.array([float(row[name]) for row in rows]) for name in needed}
+    return frame[list(needed)].astype(float)
+
+
+def _arrays(frame: pd.DataFrame, *names: str) -> list[np.ndarray]:
+    """The named columns of ``frame`` as float arrays (n,), copied: pandas' own are read-only views
+    (copy-on-write), and a reader's caller may change its arrays in place."""
+    return [frame[name].to_numpy(dtype=float, copy=True) for name in names]
 
 
 def _increasing(discharge: Discharge) -> Discharge:
@@ -389,13 +397,14 @@ def _increasing(discharge: Discharge) -> Discharge:
 def read_particle_discharge(path: str | Path) -> Discharge:
     """A WC-MPS ``discharge.csv`` (already per metre of depth)."""
     data = _columns(Path(path), ("time_s", "mass_inside_kg_per_m", "discharged_mass_kg_per_m"))
-    return _increasing(Discharge(data["time_s"], data["mass_inside_kg_per_m"], data["discharged_mass_kg_per_m"]))
+    return _increasing(Discharge(*_arrays(data, "time_s", "mass_inside_kg_per_m", "discharged_mass_kg_per_m")))
 
 
 def read_dem_discharge(path: str | Path, depth: float) -> Discharge:
     """A DEM ``discharge.csv`` (full-depth kg) divided by the depth (m): kg per metre."""
     data = _columns(Path(path), ("time_s", "discharged_mass_kg", "mass_in_silo_kg"))
-    return _increasing(Discharge(data["time_s"], data["mass_in_silo_kg"] / depth, data["discharged_mass_kg"] / depth))
+    time, inside, discharged = _arrays(data, "time_s", "mass_in_silo_kg", "discharged_mass_kg")
+    return _increasing(Discharge(time, inside / depth, discharged / depth))
 
 
 @dataclass(frozen=True)
@@ -489,11 +498,10 @@ def _number(value: float) -> str:
 
 
 def _write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[float]]) -> None:
-    with open(path, "w", newline="") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(header)
-        for row in rows:
-            writer.writerow([_number(float(value)) for value in row])
+    """rows as a CSV under ``header``, every value in :func:`_number`'s format."""
+    frame = pd.DataFrame([[float(value) for value in row] for row in rows], columns=list(header), dtype=float)
+    # "\r\n": the csv module's line end, so that a rewritten file is byte for byte the earlier one
+    frame.to_csv(path, index=False, float_format=_number, na_rep="nan", lineterminator="\r\n")
 
 
 def _write_polyline(path: Path, points: np.ndarray, point_data: dict[str, np.ndarray]) -> None:
@@ -543,40 +551,46 @@ def write_observables(folder: str | Path, observables: Observables, snapshots: b
     return folder
 
 
-def _grouped(data: dict[str, np.ndarray], keys: Sequence[str]) -> list[tuple[tuple[float, ...], np.ndarray]]:
-    """Row indices grouped by the values of ``keys``, in order of first appearance."""
-    groups: dict[tuple[float, ...], list[int]] = {}
-    for index, key in enumerate(zip(*(data[k] for k in keys))):
-        groups.setdefault(tuple(float(v) for v in key), []).append(index)
-    return [(key, np.array(rows)) for key, rows in groups.items()]
+def _groups(frame: pd.DataFrame, keys: Sequence[str]) -> Iterable[tuple[tuple[float, ...], pd.DataFrame]]:
+    """(values of ``keys``, rows holding them) per distinct key, in order of first appearance."""
+    return frame.groupby(list(keys), sort=False)
+
+
+def _surface(time: float, rows: pd.DataFrame) -> SurfaceProfile:
+    """One profile from its rows of surface.csv."""
+    x, height = _arrays(rows, "x_m", "height_m")
+    return SurfaceProfile(time=float(time), x=x, height=height, threshold=float(rows["threshold_kg_per_m3"].iloc[0]))
 
 
 def read_surfaces(folder: str | Path) -> list[SurfaceProfile]:
     """The surface profiles of ``folder/surface.csv``."""
     data = _columns(Path(folder) / SURFACE_CSV, SURFACE_COLUMNS)
-    return [SurfaceProfile(time=key[0], x=data["x_m"][rows], height=data["height_m"][rows],
-                           threshold=float(data["threshold_kg_per_m3"][rows[0]]))
-            for key, rows in _grouped(data, ("time_s",))]
+    return [_surface(time, rows) for (time,), rows in _groups(data, ("time_s",))]
+
+
+def _velocity(time: float, level: float, rows: pd.DataFrame) -> VelocityProfile:
+    """One profile from its rows of vertical_velocity.csv."""
+    x, velocity = _arrays(rows, "x_m", "vertical_velocity_m_per_s")
+    return VelocityProfile(time=float(time), level=float(level), band=float(rows["band_m"].iloc[0]), x=x,
+                           vertical_velocity=velocity)
 
 
 def read_velocities(folder: str | Path) -> list[VelocityProfile]:
     """The velocity profiles of ``folder/vertical_velocity.csv``."""
     data = _columns(Path(folder) / VELOCITY_CSV, VELOCITY_COLUMNS)
-    return [VelocityProfile(time=key[0], level=key[1], band=float(data["band_m"][rows[0]]), x=data["x_m"][rows],
-                            vertical_velocity=data["vertical_velocity_m_per_s"][rows])
-            for key, rows in _grouped(data, ("time_s", "level_m"))]
+    return [_velocity(time, level, rows) for (time, level), rows in _groups(data, ("time_s", "level_m"))]
 
 
 def read_discharge(folder: str | Path) -> Discharge:
     """The discharge of ``folder/discharge.csv`` as written by :func:`write_observables`."""
     data = _columns(Path(folder) / DISCHARGE_CSV, DISCHARGE_COLUMNS)
-    return Discharge(data["time_s"], data["mass_inside_kg_per_m"], data["discharged_mass_kg_per_m"])
+    return Discharge(*_arrays(data, "time_s", "mass_inside_kg_per_m", "discharged_mass_kg_per_m"))
 
 
 def read_steady(folder: str | Path) -> tuple[SteadyRate, float]:
     """The steady rate and the settled bulk density (kg/m^3) of ``folder/steady_rate.csv``."""
-    data = _columns(Path(folder) / STEADY_CSV, STEADY_COLUMNS)
-    rate = SteadyRate(rate=float(data["rate_kg_per_s_per_m"][0]),
-                      window=(float(data["window_start_s"][0]), float(data["window_end_s"][0])),
-                      samples=int(data["samples"][0]), residual=float(data["residual_kg_per_m"][0]))
-    return rate, float(data["settled_bulk_density_kg_per_m3"][0])
+    row = _columns(Path(folder) / STEADY_CSV, STEADY_COLUMNS).iloc[0]
+    rate = SteadyRate(rate=float(row["rate_kg_per_s_per_m"]),
+                      window=(float(row["window_start_s"]), float(row["window_end_s"])),
+                      samples=int(row["samples"]), residual=float(row["residual_kg_per_m"]))
+    return rate, float(row["settled_bulk_density_kg_per_m3"])

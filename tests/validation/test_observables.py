@@ -2,6 +2,7 @@
 particle clouds coarse-grained onto the same grid (WC-MPS's); discharge and steady rate;
 CSV/VTK round trips; one-line errors for unusable input."""
 
+import csv
 import json
 import math
 
@@ -210,6 +211,44 @@ def test_dem_discharge_is_converted_to_per_metre(tmp_path):
     np.testing.assert_allclose(read.discharged, reference.discharged, rtol=1e-9, atol=1e-12)
 
 
+def columns_as_written(path):
+    """A CSV's columns as Python's float() reads each cell: what a reader must return bit for bit."""
+    with open(path, newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    return {name: np.array([float(row[name]) for row in rows]) for name in rows[0]}
+
+
+def test_the_stored_dem_discharges_read_bit_for_bit_as_written():
+    """Every stored reference's discharge.csv: the reader returns exactly the numbers in the file
+    (a per-metre depth of 1 m divides by one, and the times increase, so nothing is dropped)."""
+    from validation.campaign import CASE_DIR
+
+    paths = sorted(CASE_DIR.glob("reference*/discharge.csv"))
+    assert len(paths) >= 2  # reference and reference_depth20 ship with the code
+    for path in paths:
+        written = columns_as_written(path)
+        assert np.all(np.diff(written["time_s"]) > 0.0)
+        read = obs.read_dem_discharge(path, 1.0)
+        assert np.array_equal(read.time, written["time_s"]), path
+        assert np.array_equal(read.mass_inside, written["mass_in_silo_kg"]), path
+        assert np.array_equal(read.discharged, written["discharged_mass_kg"]), path
+
+
+def test_a_discharge_csv_lacking_a_column_or_rows_is_one_clear_line(tmp_path):
+    names = "time_s,mass_inside_kg_per_m,discharged_mass_kg_per_m"
+    (tmp_path / "no_column.csv").write_text("time_s,mass_inside_kg_per_m\n0,1\n")
+    (tmp_path / "no_rows.csv").write_text(names + "\n")
+    (tmp_path / "blank.csv").write_text("")
+    needs = "(needs time_s, mass_inside_kg_per_m, discharged_mass_kg_per_m)"
+    for name, column in (("no_column", "discharged_mass_kg_per_m"), ("no_rows", "time_s"), ("blank", "time_s")):
+        with pytest.raises(ValidationError) as error:
+            obs.read_particle_discharge(tmp_path / f"{name}.csv")
+        assert str(error.value) == f"{tmp_path / name}.csv has no rows or no column {column!r} {needs}"
+    with pytest.raises(ValidationError) as error:
+        obs.read_particle_discharge(tmp_path / "absent.csv")
+    assert str(error.value) == f"{tmp_path / 'absent.csv'} is missing"
+
+
 # ------------------------------------------------------------------ writing, reading, errors
 
 
@@ -235,6 +274,10 @@ def test_observables_round_trip_through_csv_and_vtk(tmp_path):
     steady, settled = obs.read_steady(folder)
     assert steady.rate == pytest.approx(12.0, rel=1e-8) and settled == pytest.approx(RHO, rel=1e-8)
     np.testing.assert_allclose(obs.read_discharge(folder).mass_inside, observed.discharge.mass_inside, rtol=1e-8)
+    # the profiles of a series come back in the order written, one per time (and level)
+    np.testing.assert_allclose(surfaces[1].x, observed.surfaces[1].x, rtol=1e-8)
+    surface_rows = pandas.read_csv(folder / "surface.csv")
+    assert list(surface_rows.columns) == list(obs.SURFACE_COLUMNS) and len(surface_rows) == 2 * GRID.nx
     # the VTK polylines: n points, n - 1 segments, the same values
     line = meshio.read(folder / "surface_00001.vtu")
     assert line.cells[0].type == "line" and len(line.cells[0].data) == GRID.nx - 1
