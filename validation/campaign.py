@@ -892,13 +892,13 @@ METRIC_COLUMNS = ("case", "observable", "time_s", "level_m", "nrmse", "reading",
 
 
 def _write_table(path: Path, columns: Sequence[str], rows: list[dict]) -> None:
-    import csv
+    """rows as a CSV of ``columns`` (keys a row lacks are empty cells, others are left out),
+    every cell in :func:`_cell`'s format."""
+    import pandas as pd
 
-    with open(path, "w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(columns), extrasaction="ignore")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({key: _cell(row.get(key)) for key in columns})
+    frame = pd.DataFrame([[_cell(row.get(key)) for key in columns] for row in rows], columns=list(columns))
+    # "\r\n": the csv module's line end, so that a rewritten table is byte for byte the earlier one
+    frame.to_csv(path, index=False, lineterminator="\r\n")
 
 
 def _cell(value: Any) -> str:

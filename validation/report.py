@@ -17,7 +17,6 @@ the repository) and gives the versions of wcmps and of the LIGGGHTS that made th
 from __future__ import annotations
 
 import base64
-import csv
 import html
 import json
 import math
@@ -81,11 +80,15 @@ class Figure:
 
 
 def read_table(path: Path) -> list[dict[str, str]]:
-    """Rows of a CSV as dicts of strings (empty list when the file is absent)."""
+    """Rows of a CSV as dicts of strings, cells as written (an empty cell is ""); an empty list
+    when the file is absent or empty."""
     if not path.is_file():
         return []
-    with open(path, newline="") as stream:
-        return list(csv.DictReader(stream))
+    try:
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False)
+    except pd.errors.EmptyDataError:  # not even a header
+        return []
+    return frame.to_dict("records")
 
 
 def number(text: str) -> float:

@@ -199,3 +199,23 @@ def test_a_render_maps_the_domain_onto_the_image():
     assert len(red) > 0
     row, column = red.mean(axis=0)
     assert row == pytest.approx(200 - 150, abs=1.0) and column == pytest.approx(25, abs=1.0)
+
+
+def test_a_table_written_by_the_campaign_reads_back_cell_for_cell(tmp_path):
+    """campaign's writer and the report's reader: a quoted comma, a quoted line break, a quote,
+    empty cells (a missing key, None) and NaN come back as the strings written; a header-only
+    file has no rows, an absent or empty one neither."""
+    rows = [{"case": "a", "setting": "l0 = 2 mm, cfl = 0.2", "message": 'stopped, "here"\nat t = 0.1', "l0_m": 0.002,
+             "wall_seconds": float("nan"), "run": None, "not a column": 1},
+            {"case": "b", "status": "complete", "steps": 12}]
+    campaign._write_table(tmp_path / "cases.csv", campaign.CASE_COLUMNS, rows)
+    read = report.read_table(tmp_path / "cases.csv")
+    assert [list(row) for row in read] == [list(campaign.CASE_COLUMNS)] * 2
+    assert read[0]["setting"] == "l0 = 2 mm, cfl = 0.2" and read[0]["message"] == 'stopped, "here"\nat t = 0.1'
+    assert (read[0]["l0_m"], read[0]["wall_seconds"], read[0]["run"], read[0]["status"]) == ("0.002", "nan", "", "")
+    assert (read[1]["case"], read[1]["status"], read[1]["steps"], read[1]["message"]) == ("b", "complete", "12", "")
+    campaign._write_table(tmp_path / "metrics.csv", campaign.METRIC_COLUMNS, [])
+    assert (tmp_path / "metrics.csv").read_text() == ",".join(campaign.METRIC_COLUMNS) + "\n"
+    assert report.read_table(tmp_path / "metrics.csv") == []
+    (tmp_path / "empty.csv").write_text("")
+    assert report.read_table(tmp_path / "empty.csv") == [] and report.read_table(tmp_path / "absent.csv") == []
