@@ -23,7 +23,7 @@ import time
 import tomllib
 from pathlib import Path
 
-import numpy as np
+import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "validation" / "cases" / "silo" / "scene.toml"
@@ -88,10 +88,10 @@ def steady_rate(discharge_csv: Path) -> float | None:
     """Mean discharge rate (kg/s per m) over the second half of the run, from discharge.csv."""
     if not discharge_csv.is_file():
         return None
-    data = np.genfromtxt(discharge_csv, delimiter=",", names=True)
-    if data.size < 4:
+    data = pd.read_csv(discharge_csv)
+    if len(data) < 4:
         return None
-    t, m = data["time_s"], data["discharged_mass_kg_per_m"]
+    t, m = data["time_s"].to_numpy(dtype=float), data["discharged_mass_kg_per_m"].to_numpy(dtype=float)
     late = t >= t[-1] / 2
     if late.sum() < 2 or t[late][-1] == t[late][0]:
         return None
@@ -137,19 +137,27 @@ def run_case(name: str, value, raw: dict, out: Path, wall_time_limit: float) -> 
     }
 
 
+TABLE_COLUMNS = {  # heading: (result key, format; None: the value as it is)
+    "sweep": ("sweep", None), "value": ("value", None), "outcome": ("outcome", None),
+    "rate (kg/s/m)": ("discharge_rate_kg_per_s_per_m", ".3g"), "t reached (s)": ("time_reached_s", ".3g"),
+    "wall (s)": ("wall_seconds", ".0f"), "steps": ("steps", "d"), "CG its/step": ("mean_cg_iterations", ".1f"),
+    "message": ("message", None),
+}
+
+
+def _cell(value, spec: str | None) -> str:
+    """A table cell: empty for a missing value, else the value in format ``spec``."""
+    if value is None:
+        return ""
+    return str(value) if spec is None else format(value, spec)
+
+
 def table(results: list[dict]) -> str:
-    rows = ["| sweep | value | outcome | rate (kg/s/m) | t reached (s) | wall (s) | steps | CG its/step | message |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-
-    def number(value, spec):
-        return "" if value is None else format(value, spec)
-
-    for r in results:
-        rows.append(f"| {r['sweep']} | {r['value']} | {r['outcome']} | "
-                    f"{number(r['discharge_rate_kg_per_s_per_m'], '.3g')} | {number(r['time_reached_s'], '.3g')} | "
-                    f"{r['wall_seconds']:.0f} | {number(r['steps'], 'd')} | {number(r['mean_cg_iterations'], '.1f')} | "
-                    f"{r['message']} |")
-    return "\n".join(rows)
+    """The results as a Markdown table, one row per case (TABLE_COLUMNS)."""
+    frame = pd.DataFrame([[_cell(r[key], spec) for key, spec in TABLE_COLUMNS.values()] for r in results],
+                         columns=list(TABLE_COLUMNS))
+    # the cells are formatted already: tabulate must not read "1.0" back as a number and reformat it
+    return frame.to_markdown(index=False, disable_numparse=True)
 
 
 def main() -> None:
