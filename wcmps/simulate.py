@@ -70,7 +70,9 @@ class RunResult:
 class DischargeLog:
     """Mass inside the container and discharged through the orifice, per metre of depth.
     The rate is the finite difference of the discharged mass between log times. ``rows`` given:
-    a resumed run's log, rewritten as it was at the checkpoint."""
+    a resumed run's log, rewritten as it was at the checkpoint. Each row goes out as it is logged,
+    through the csv module, and is flushed, so that a run killed outright leaves its log up to the
+    last row (pandas writes a whole table at once; the readers of this file use pandas)."""
 
     def __init__(self, path: Path, rows: list[tuple] | None = None):
         self.path = path
