@@ -34,6 +34,7 @@ from typing import Callable, Sequence, TextIO
 import numpy as np
 
 from wcmps import logs
+from wcmps.dem_options import DEM_OPTION_KEYS
 from wcmps.errors import SceneError
 
 from .coarse_grain import (Fields, Grid, coarse_grain_snapshot, packing_fraction_in_box,
@@ -352,6 +353,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("scene", nargs="?", help="scene TOML file (needs a scene loader)")
     parser.add_argument("--out", help="output folder (written as OUT.partial until complete)")
     parser.add_argument("--ranks", type=int, help="MPI ranks (default: [dem] ranks, 2)")
+    parser.add_argument("--threads", type=int, metavar="N",
+                        help="the same as --ranks, under the name the other subcommands use: the DEM's "
+                             "parallel workers are its MPI ranks, one per core")
     parser.add_argument("--resume", action="store_true",
                         help="continue OUT.partial from its newest restart file")
     parser.add_argument("--default-silo", action="store_true",
@@ -375,14 +379,24 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-RANKS_RANGE = (1, 256)  # the [dem] ranks key's range
+RANKS_RANGE = (DEM_OPTION_KEYS["ranks"].low, DEM_OPTION_KEYS["ranks"].high)  # the [dem] ranks key's range
 
 
-def check_ranks(ranks: int | None) -> None:
+def check_ranks(ranks: int | None, flag: str = "--ranks") -> None:
     """SceneError (one line) for a rank count LIGGGHTS cannot start with."""
     low, high = RANKS_RANGE
     if ranks is not None and not low <= ranks <= high:
-        raise SceneError(f"--ranks = {ranks} must be an integer in [{low}, {high}]")
+        raise SceneError(f"{flag} = {ranks} must be an integer in [{low}, {high}]")
+
+
+def ranks_from(arguments: argparse.Namespace) -> int | None:
+    """The rank count of --ranks or --threads (its alias); SceneError if both are given and differ."""
+    check_ranks(arguments.ranks)
+    check_ranks(arguments.threads, "--threads")
+    if arguments.threads is not None and arguments.ranks is not None and arguments.threads != arguments.ranks:
+        raise SceneError(f"--threads = {arguments.threads} and --ranks = {arguments.ranks} differ; "
+                         "give one (they are the same setting)")
+    return arguments.ranks if arguments.ranks is not None else arguments.threads
 
 
 def prepare_dry_run(out: Path, overwrite: bool) -> None:
@@ -415,7 +429,7 @@ def main(argv: Sequence[str] | None = None,
     logs.configure(arguments.log_level)
     live = arguments.log_level in ("debug", "info")
     try:
-        check_ranks(arguments.ranks)
+        arguments.ranks = ranks_from(arguments)
         if arguments.reduce:
             if not arguments.reference:
                 raise SceneError("--reduce needs --reference DIR")

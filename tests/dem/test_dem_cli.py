@@ -34,3 +34,14 @@ def test_a_scene_loader_is_called_with_the_path(tmp_path):
     assert main([str(tmp_path / "silo.toml"), "--out", str(tmp_path / "x")],
                 setup_loader=loader) == 1
     assert seen == [tmp_path / "silo.toml"]
+
+
+def test_threads_is_the_rank_count_under_the_other_subcommands_name():
+    from argparse import Namespace
+
+    from dem_reference.pipeline import ranks_from
+
+    assert ranks_from(Namespace(ranks=None, threads=3)) == 3
+    assert ranks_from(Namespace(ranks=4, threads=None)) == 4
+    assert ranks_from(Namespace(ranks=2, threads=2)) == 2
+    assert ranks_from(Namespace(ranks=None, threads=None)) is None  # then the scene's [dem] ranks
