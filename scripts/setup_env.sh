@@ -25,6 +25,9 @@ import sys
 if sys.version_info < (3, 11):
     sys.exit(f"setup: wcmps needs Python >= 3.11, found {sys.version.split()[0]}")
 PY
+# The report's snapshots are rendered off-screen by VTK (pyvista), which loads EGL at run time
+# and renders with Mesa's software rasteriser: neither comes with Debian's python3.
+apt_install libegl1 libgl1-mesa-dri
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi

@@ -321,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "handler", None):
         parser.print_help()
         return EXIT_USAGE
-    try:  # every command reads scenes, and a scene's [dem] table is checked by dem_reference
+    try:  # the handlers import the layers above the core: make sure they are ours first
         check_own_packages()
     except SceneError as exc:
         log.error("%s", exc)
