@@ -52,7 +52,7 @@ ORIFICE_SCHEMA = {
     "width": Key("float", low=0.0, low_open=True, unit="m", doc="width of the gap"),
     "open_time": Key("float", default=0.0, low=0.0, unit="s",
                      doc="the gap is closed by a plug of wall particles until this time"),
-    "removal_distance": Key("float_or_auto", default="auto", low=0.0, low_open=True, unit="m",
+    "removal_distance": Key("float_or_word", default="auto", low=0.0, low_open=True, unit="m",
                             doc="particles this far outside the wall are removed; auto = re + 2 l0"),
 }
 
@@ -99,7 +99,7 @@ MATERIAL_SCHEMA = {
 NUMERICS_SCHEMA = {
     "l0": Key("float", low=0.0, low_open=True, unit="m", doc="initial particle spacing"),
     "re_over_l0": Key("float", default=3.1, low=2.0, high=4.5, doc="kernel radius re in units of l0"),
-    "sound_speed": Key("float_or_auto", default="auto", low=0.0, low_open=True, unit="m/s",
+    "sound_speed": Key("float_or_word", default="auto", low=0.0, low_open=True, unit="m/s",
                        doc="artificial sound speed c0; auto = sound_speed_factor * sqrt(2 g H)"),
     "sound_speed_factor": Key("float", default=10.0, low=3.0, high=1000.0,
                               doc="c0 / expected maximum speed when sound_speed = auto"),
@@ -166,7 +166,8 @@ NUMERICS_SCHEMA = {
                                       doc="the pressure gradient: mps = Eq. 5 with p_min (normalised by n0/d); "
                                           "corrected = renormalised by each particle's moment matrix "
                                           "sum r r W / r^2 (Khayyer & Gotoh 2011), exact for a linear pressure "
-                                          "on any particle set (wcmps.operators.pressure_gradient)"),
+                                          "on any centrally symmetric arrangement, e.g. a compressed or sheared "
+                                          "lattice (wcmps.operators.pressure_gradient)"),
     "viscous_form": Key("str", default="laplacian", choices=("laplacian", "stress"),
                         doc="the viscous force: laplacian = Eq. 18, sum_j c_ij (u_j - u_i) with a pair viscosity "
                             "(div(mu grad u)); stress = the divergence of each particle's own stress 2 mu_i dev E_i, "

@@ -35,8 +35,7 @@ class Key:
     """One key of a table.
 
     kind: "float", "int", "str", "bool", "vec2" (two floats), "interval" (two increasing floats),
-    "str_list", or "float_or_word": a float or the string ``word`` ("float_or_auto" is the same
-    with its default word "auto").
+    "str_list", or "float_or_word": a float or the string ``word`` ("auto" unless given).
     low/high: inclusive bounds for numbers (None = unbounded); low_open/high_open make them
     exclusive. choices: allowed strings (for "str" and each item of "str_list"). rule: a
     further condition on a "float" or "int" value, checked after its range.
@@ -114,7 +113,7 @@ def check_value(name: str, spec: Key, value: Any) -> Any:
         return _number(name, spec, value)
     if spec.kind == "int":
         return _number(name, spec, value, integer=True)
-    if spec.kind in ("float_or_word", "float_or_auto"):
+    if spec.kind == "float_or_word":
         if value == spec.word:
             return spec.word
         if isinstance(value, str):

@@ -36,7 +36,7 @@ def test_a_number_or_word_key_takes_its_word_and_names_it_when_refused():
     with pytest.raises(SceneError) as caught:
         check_value("t.density", density, "auto")
     assert str(caught.value) == "t.density = 'auto' must be \"match\" or a number in [1, 10] kg"
-    auto = Key("float_or_auto", "auto", low=0.0, low_open=True)
+    auto = Key("float_or_word", "auto", low=0.0, low_open=True)  # the word is "auto" unless given
     assert check_table("t", {}, {"speed": auto}) == {"speed": "auto"}
     with pytest.raises(SceneError, match=r"^t.speed = 'match' must be \"auto\" or a number in \(0, inf\)$"):
         check_value("t.speed", auto, "match")
