@@ -156,6 +156,8 @@ STUDIES = {
     "kernel_radius": Study("re_over_l0", (2.1, 3.1, 4.0), "kernel radius re / l0"),
     "viscosity": Study("viscosity_treatment", ("explicit", "implicit"), "viscous term"),
     "cfl": Study("cfl", (0.2, 0.5, 1.0), "Courant number C (Eq. 21)"),
+    "preconditioner": Study("viscous_preconditioner", ("jacobi", "two_level"),
+                            "preconditioner of the implicit viscous solve"),
     "walls": Study("walls", tuple(WALL_VARIANTS), "wall model", WALL_VARIANTS),
     "rheology": Study("rheology", tuple(RHEOLOGY_VARIANTS), "granular law", RHEOLOGY_VARIANTS),
     "operators": Study("operators", tuple(OPERATOR_VARIANTS), "particle operators", OPERATOR_VARIANTS),

@@ -285,7 +285,8 @@ def build_parser() -> argparse.ArgumentParser:
                "                 and OUT/depth_summary.md: the DEM's and the model's change of rate with depth\n"
                "output: OUT/cases/<case>/ (run + observables/), OUT/report/ (report.md, report.html, PNG,\n"
                "metrics.csv, cases.csv, data/); the report folder exists only when complete.")
-    campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "walls", "rheology", "operators", "depth"],
+    campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "preconditioner",
+                                              "walls", "rheology", "operators", "depth"],
                           default=None,
                           help="speed-accuracy study (default: the single default case)")
     campaign.add_argument("--values", nargs="+", default=None, metavar="V",

@@ -131,6 +131,14 @@ NUMERICS_SCHEMA = {
                                doc="explicit: viscous dt bound enforced; implicit: CG solve of Eq. 18 each step"),
     "implicit_tolerance": Key("float", default=1e-6, low=1e-12, high=1e-2,
                               doc="relative residual at which the implicit viscous solve stops"),
+    "viscous_preconditioner": Key("str", default="two_level", choices=("jacobi", "two_level"),
+                                  doc="preconditioner of the implicit solve's CG: jacobi = the matrix's diagonal; "
+                                      "two_level = the diagonal plus a coarse correction on square cells of "
+                                      "coarse_cell_over_re kernel radii (wcmps.coarse_grid, Eq. 1; Eq. 18 only, "
+                                      "the stress form keeps jacobi)"),
+    "coarse_cell_over_re": Key("float", default=1.5, low=0.5, high=50.0,
+                               doc="viscous_preconditioner = \"two_level\": the side of its cells over re "
+                                   "(>= 1 keeps the coarse matrix's band one cell row wide)"),
     "implicit_max_iterations": Key("int", default=500, low=1, high=100000,
                                    doc="the implicit solve fails (run stops) after this many iterations"),
     "pressure_splitting": Key("str", default="incremental", choices=("paper", "incremental"),
@@ -267,6 +275,8 @@ class Numerics:
     hourglass_coefficient: float = 1.0
     strain_rate_operator: str = "mps"
     pressure_gradient_operator: str = "mps"
+    viscous_preconditioner: str = "two_level"
+    coarse_cell_over_re: float = 1.5
     particle_shifting: str = "none"
     shifting_coefficient: float = 2.0
     wall_friction: str = "lagged_drag"

@@ -69,6 +69,7 @@ class Constants:
     wall_friction_tolerance: float = 1e-3  # numerics.wall_friction_tolerance
     corrected_strain_rate: bool = False  # numerics.strain_rate_operator = "corrected"
     corrected_pressure_gradient: bool = False  # numerics.pressure_gradient_operator = "corrected"
+    coarse_cell: float = 0.0  # m, the cells of numerics.viscous_preconditioner = "two_level"; 0 = Jacobi
     shifting_coefficient: float = 0.0  # A of numerics.particle_shifting = "fickian"; 0 = no shifting
     period: float = 0.0  # m, the x period of a geometry.periodic scene (its width); 0 = not periodic
     stress_form: bool = False  # numerics.viscous_form = "stress" (wcmps.stress_divergence); False = Eq. 18
@@ -104,6 +105,7 @@ class Constants:
             period=scene.geometry.width if scene.geometry.periodic else 0.0,
             corrected_strain_rate=num.strain_rate_operator == "corrected",
             corrected_pressure_gradient=num.pressure_gradient_operator == "corrected",
+            coarse_cell=num.coarse_cell_over_re * num.re if num.viscous_preconditioner == "two_level" else 0.0,
             shifting_coefficient=num.shifting_coefficient if num.particle_shifting == "fickian" else 0.0,
             stress_form=num.viscous_form == "stress", hourglass_coefficient=num.hourglass_coefficient,
         )
@@ -358,7 +360,7 @@ def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourL
                                            stick, c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re,
                                            c.viscous_scale, dt / c.rho0, p.first_fluid, c.implicit_tolerance,
                                            c.implicit_max_iterations, c.pair_viscosity, c.period,
-                                           stress_geometry(p, c, nl, is_fluid, stick))
+                                           stress_geometry(p, c, nl, is_fluid, stick), c.coarse_cell)
         total_iterations += iterations
     return solved, total_iterations
 

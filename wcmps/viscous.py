@@ -32,6 +32,7 @@ from numba import njit, prange
 from .errors import SimulationError
 from .kernel import pair_dx, weight
 from .boundaries import wall_factors
+from .coarse_grid import build as build_coarse_level, coarse_correction
 from .neighbours import compact_pairs
 from .operators import pair_mean_viscosity
 from .stress_divergence import StressGeometry, apply_operator, operator_diagonal
@@ -132,13 +133,15 @@ def _apply(vector, laplacian, stress_form, viscosity, shape, work, factor, start
 
 @njit(parallel=True, cache=True)
 def _conjugate_gradient(rhs, u, laplacian, stress_form, viscosity, shape, preconditioner, factor, start, tolerance,
-                        max_iterations):
+                        max_iterations, two_level, coarse):
     """Jacobi-preconditioned CG on rows [start, N) for both velocity components at once: two
     independent recurrences sharing the matrix for Eq. 18, whose components do not couple, one
     recurrence over the whole (N, 2) vector for the stress form, whose E_xy and deviator couple
     them. u: (N, 2) initial guess, overwritten.
     laplacian, stress_form, viscosity, shape: the operator (``_apply``); preconditioner (N, 2):
     the diagonal of the operator's viscous part (the matrix's diagonal is 1 + factor times it).
+    two_level: add the coarse term of ``wcmps.coarse_grid`` (Eq. 1 there) to the Jacobi step;
+    coarse: its (aggregate, factors, scratch) from ``coarse_grid.build``.
     Returns the iterations taken, or -1 if max_iterations passed without convergence."""
     n = rhs.shape[0]
     residual = np.zeros((n, 2))
@@ -158,10 +161,14 @@ def _conjugate_gradient(rhs, u, laplacian, stress_form, viscosity, shape, precon
         residual[i, 1] = rhs[i, 1] - product[i, 1]
         z[i, 0] = inverse_diagonal[i, 0] * residual[i, 0]
         z[i, 1] = inverse_diagonal[i, 1] * residual[i, 1]
-        direction[i, 0] = z[i, 0]
-        direction[i, 1] = z[i, 1]
         rhs_x += rhs[i, 0] * rhs[i, 0]
         rhs_y += rhs[i, 1] * rhs[i, 1]
+    aggregate, coarse_factors, coarse_scratch = coarse
+    if two_level:
+        coarse_correction(residual, aggregate, coarse_factors, start, n, coarse_scratch, z)
+    for i in prange(start, n):
+        direction[i, 0] = z[i, 0]
+        direction[i, 1] = z[i, 1]
     coupled = stress_form
     if coupled:  # converged when the residual of the whole vector is below tolerance times the rhs's
         rhs_x += rhs_y
@@ -212,6 +219,13 @@ def _conjugate_gradient(rhs, u, laplacian, stress_form, viscosity, shape, precon
             new_rz_y += residual[i, 1] * z[i, 1]
             res_x += residual[i, 0] * residual[i, 0]
             res_y += residual[i, 1] * residual[i, 1]
+        if two_level:  # z gains the coarse term, so r.z is taken again
+            coarse_correction(residual, aggregate, coarse_factors, start, n, coarse_scratch, z)
+            new_rz_x = 0.0
+            new_rz_y = 0.0
+            for i in prange(start, n):
+                new_rz_x += residual[i, 0] * z[i, 0]
+                new_rz_y += residual[i, 1] * z[i, 1]
         if coupled:
             new_rz_x += new_rz_y
             new_rz_y = new_rz_x
@@ -234,7 +248,7 @@ def _empty_shape(neighbours_dtype) -> tuple:
 def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, stick, beta_max: float,
           offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
           max_iterations: int, pair_viscosity: str = "harmonic", period: float = 0.0,
-          stress: StressGeometry | None = None) -> tuple[np.ndarray, int]:
+          stress: StressGeometry | None = None, coarse_cell: float = 0.0) -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by Jacobi-preconditioned CG.
 
     rhs, guess: (N, 2); stick: (N, 2) Coulomb wall factors (``wcmps.boundaries.coulomb_stick``);
@@ -245,6 +259,9 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
     period: the x period of a periodic scene (m), 0 for none (``wcmps.kernel.pair_dx``).
     stress: numerics.viscous_form = "stress": A = I + factor K with K the stress form and its
     hourglass term (``wcmps.stress_divergence``), symmetric positive semidefinite, instead of Eq. 18.
+    coarse_cell: > 0 (m, Eq. 18 only): precondition with Jacobi plus the coarse level of
+    ``wcmps.coarse_grid`` on cells of that side (numerics.viscous_preconditioner = "two_level");
+    0: Jacobi alone.
     """
     n = rhs.shape[0]
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
@@ -259,14 +276,20 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
                                                                                  start)
         laplacian = (compact_coefficient, diagonal, compact_offsets, compact_neighbours)
         shape, preconditioner = _empty_shape(compact_neighbours.dtype), diagonal
+        if coarse_cell > 0.0:
+            coarse = build_coarse_level(position, compact_coefficient, diagonal, compact_offsets, compact_neighbours,
+                                        factor, start, coarse_cell, re, period)
     else:
         shape = stress.as_tuple()
         preconditioner = np.zeros((n, 2))
         operator_diagonal(mu, shape, start, n, preconditioner)
         laplacian = (np.zeros(0), np.zeros((0, 2)), np.zeros(1, dtype=np.int64),
                      np.zeros(0, dtype=stress.neighbours.dtype))
+    two_level = stress is None and coarse_cell > 0.0
+    if not two_level:
+        coarse = (np.zeros(0, dtype=np.int64), np.ones((2, 1, 1)), np.zeros((2, 1)))
     iterations = _conjugate_gradient(np.ascontiguousarray(rhs), u, laplacian, stress is not None, mu, shape,
-                                     preconditioner, factor, start, tolerance, max_iterations)
+                                     preconditioner, factor, start, tolerance, max_iterations, two_level, coarse)
     if iterations < 0:
         raise SimulationError(f"the implicit viscous solve did not converge in {max_iterations} iterations "
                               "(lower material.mu_max or numerics.cfl)")
