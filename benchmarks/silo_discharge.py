@@ -8,13 +8,22 @@ matters, and it is reported).
     python benchmarks/silo_discharge.py [--treatment implicit|explicit] [--end-time 1.0]
                                         [--settle-max 0.5] [--mu-max PA_S]
                                         [--set TABLE.KEY=VALUE ...] [--out DIR]
+                                        [--threads N] [--adaptive-threads] [--with-load]
+
+--with-load runs one other CPU-bound process (a Python busy loop) for the whole run, as a
+LIGGGHTS job or a second campaign would: issue 13's busy machine. --adaptive-threads lets the
+run's thread count follow the cores that process leaves free (wcmps.threads), as `wcmps run`
+does when --threads is not given.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import subprocess
+import sys
 import tempfile
 import tomllib
 from pathlib import Path
@@ -48,6 +57,20 @@ def measured_rate(discharge_csv: Path) -> float | None:
     return observables.steady_rate(discharge, window).rate
 
 
+@contextlib.contextmanager
+def busy_process(enabled: bool):
+    """One other CPU-bound process (a Python busy loop) while the block runs, if enabled."""
+    if not enabled:
+        yield None
+        return
+    process = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        yield process
+    finally:
+        process.kill()
+        process.wait()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--treatment", choices=["implicit", "explicit"], default="implicit")
@@ -57,7 +80,14 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="TABLE.KEY=VALUE",
                         help="override any scene key, e.g. --set numerics.cfl=0.2 (repeatable; VALUE is TOML)")
     parser.add_argument("--out", type=Path, default=None, help="keep the run's output here")
+    parser.add_argument("--threads", type=int, default=None, help="Numba threads (default: Numba's, all cores)")
+    parser.add_argument("--adaptive-threads", action="store_true",
+                        help="the thread count follows the free cores (wcmps.threads), at most --threads")
+    parser.add_argument("--with-load", action="store_true",
+                        help="run one other CPU-bound process alongside (a busy machine)")
     args = parser.parse_args()
+    if args.threads:
+        numba.set_num_threads(args.threads)
 
     raw = scene_module._thaw(scene_module.load(SCENE).raw)
     raw["numerics"]["viscosity_treatment"] = args.treatment
@@ -72,9 +102,10 @@ def main() -> None:
         override(raw, assignment)
     scene = scene_module.from_dict(raw, source=str(SCENE))
     load = os.getloadavg()
-    with tempfile.TemporaryDirectory() as scratch:
+    threads_given = numba.get_num_threads()
+    with tempfile.TemporaryDirectory() as scratch, busy_process(args.with_load):
         out = args.out or Path(scratch)
-        result = run_scene(scene, out, show_progress=False)
+        result = run_scene(scene, out, show_progress=False, adaptive_threads=args.adaptive_threads)
         rate = measured_rate(out / "discharge.csv")
     meta = result.metadata
     print(json.dumps({
@@ -97,7 +128,9 @@ def main() -> None:
         "peak_speed_m_per_s": meta["peak_speed_m_per_s"],
         "sound_speed_m_per_s": meta["sound_speed_m_per_s"],
         "overrides": args.set,
-        "threads": numba.get_num_threads(),
+        "threads": threads_given,
+        "thread_governor": meta.get("thread_governor"),
+        "with_load": args.with_load,
         "load_average_before": load,
     }, indent=2))
 

@@ -374,11 +374,13 @@ def earlier_run(run_dir: str | Path, scene, end_time: float | None) -> str | Non
 
 def run_case(case: Case, run_dir: str, grid, kernel_width: float, plan: obs.Plan,
              window: tuple[float, float], threads: int | None = None, show_progress: bool = False,
-             rerun: bool = False) -> CaseOutcome:
+             rerun: bool = False, adaptive_threads: bool = False) -> CaseOutcome:
     """Run one case into ``run_dir`` (or reuse / resume what an earlier campaign left there,
     unless ``rerun``: ``earlier_run``), extract its observables (written to run_dir/observables)
     and return the outcome. A refused scene or a stopped run is an outcome, not an exception.
-    show_progress: the run's progress line on this process's stderr (a single local case)."""
+    show_progress: the run's progress line on this process's stderr (a single local case);
+    adaptive_threads: the run uses fewer threads while other processes keep cores busy
+    (``wcmps.threads``)."""
     from wcmps.checkpoint import pending_signal
     from wcmps.errors import SceneError
     from wcmps.simulate import resume_run, run_scene
@@ -396,11 +398,12 @@ def run_case(case: Case, run_dir: str, grid, kernel_width: float, plan: obs.Plan
         else:
             if earlier == "interrupted":
                 how = "resumed"
-                result = resume_run(run_dir, scene, show_progress=show_progress, end_time=case.end_time)
+                result = resume_run(run_dir, scene, show_progress=show_progress, end_time=case.end_time,
+                                    adaptive_threads=adaptive_threads)
             else:
                 # the campaign owns its case folders: an earlier, different run there is replaced
                 result = run_scene(scene, run_dir, show_progress=show_progress, end_time=case.end_time,
-                                   overwrite=True)
+                                   overwrite=True, adaptive_threads=adaptive_threads)
             metadata, status, message = result.metadata, result.status, result.message
     except SceneError as refusal:
         return CaseOutcome(case, "refused", str(refusal), run_dir, {"threads": threads, "run": how})
@@ -473,7 +476,8 @@ def _collect(future, job: tuple) -> CaseOutcome:
         return CaseOutcome(job[0], "failed", f"{type(problem).__name__}: {problem}", job[1])
 
 
-def run_local(jobs: list[tuple], workers: int, threads: int, progress: bool, rerun: bool = False) -> list[CaseOutcome]:
+def run_local(jobs: list[tuple], workers: int, threads: int, progress: bool, rerun: bool = False,
+              adaptive_threads: bool = False) -> list[CaseOutcome]:
     """Each job (run_case's arguments) in a spawned process of a pool of ``workers``. A single
     job shows its run's progress line (the worker shares this terminal); several would garble it.
     SIGINT/SIGTERM: cancel the queued jobs, interrupt the running ones, raise CampaignInterrupted."""
@@ -487,7 +491,8 @@ def run_local(jobs: list[tuple], workers: int, threads: int, progress: bool, rer
             max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
             initializer=_worker_signals) as pool:
         single = progress and len(jobs) == 1
-        futures = {pool.submit(run_case, *job, threads, single, rerun): index for index, job in enumerate(jobs)}
+        futures = {pool.submit(run_case, *job, threads, single, rerun, adaptive_threads): index
+                   for index, job in enumerate(jobs)}
         pending = set(futures)
         while pending:
             done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
@@ -642,9 +647,12 @@ def execute(jobs: list[tuple], scheduler: str | None, workers: int | None, threa
                 f"Dask distributed at {scheduler}")
     cores = os.cpu_count() or 1
     workers = max(1, min(workers or cores, len(jobs)))
+    adaptive = not threads  # --threads not given: each case uses fewer while other processes hold cores
     threads = threads or max(1, cores // workers)   # workers x threads <= cores
-    _say(progress, f"{len(jobs)} case(s) on {workers} local process(es), {threads} thread(s) each")
-    return run_local(jobs, workers, threads, progress, rerun), f"local processes ({workers} x {threads} threads)"
+    _say(progress, f"{len(jobs)} case(s) on {workers} local process(es), {threads} thread(s) each"
+         + (" (fewer while other processes keep cores busy)" if adaptive and threads > 1 else ""))
+    return (run_local(jobs, workers, threads, progress, rerun, adaptive),
+            f"local processes ({workers} x {threads} threads)")
 
 
 def _swap_in(staging: Path, final: Path) -> None:

@@ -91,12 +91,14 @@ def _run(args: argparse.Namespace) -> int:
     positive_finite("--wall-time-limit", args.wall_time_limit)
     positive_finite("--checkpoint-interval", args.checkpoint_interval)
     set_threads(args.threads)
+    adaptive = not args.threads  # no --threads: follow the cores other processes leave free
     if args.resume is not None:
         if args.out is not None or args.overwrite:
             raise SceneError("--resume DIR continues the run in DIR: it takes no --out or --overwrite")
         scene = scene_module.load(args.scene) if args.scene else None
         result = resume_run(args.resume, scene, show_progress=not args.quiet, end_time=args.end_time,
-                            wall_time_limit=args.wall_time_limit, checkpoint_interval=args.checkpoint_interval)
+                            wall_time_limit=args.wall_time_limit, checkpoint_interval=args.checkpoint_interval,
+                            adaptive_threads=adaptive)
         scene = None
     else:
         if args.scene is None or args.out is None:
@@ -104,7 +106,7 @@ def _run(args: argparse.Namespace) -> int:
         scene = scene_module.load(args.scene)
         result = run_scene(scene, args.out, show_progress=not args.quiet, end_time=args.end_time,
                            wall_time_limit=args.wall_time_limit, overwrite=args.overwrite,
-                           checkpoint_interval=args.checkpoint_interval)
+                           checkpoint_interval=args.checkpoint_interval, adaptive_threads=adaptive)
     with logs.log_to_file(result.out_dir):  # the run's own log, moved into place with its output
         return _report_run(result, scene)
 
@@ -227,7 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="continue the stopped run in DIR from its checkpoint (bit for bit the same "
                           "result at the same thread count)")
     run.add_argument("--end-time", type=float, default=None, metavar="S", help="override numerics.end_time")
-    run.add_argument("--threads", type=int, default=0, metavar="N", help="Numba threads (default: all cores)")
+    run.add_argument("--threads", type=int, default=0, metavar="N",
+                     help="Numba threads, fixed (default: all cores, fewer while other processes keep some busy, "
+                          "re-checked every 2 s; a fixed count gives the same bits run after run)")
     run.add_argument("--wall-time-limit", type=float, default=None, metavar="S",
                      help="stop (as a failed run, keeping the output) after S seconds of wall time")
     run.add_argument("--checkpoint-interval", type=float, default=300.0, metavar="S",

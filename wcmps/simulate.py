@@ -38,6 +38,7 @@ from .errors import SimulationError
 from .output import OutputError, OutputFolder
 from .progress import Progress
 from .scene import Scene
+from .threads import ThreadGovernor
 from .vtk_io import SeriesWriter, write_pvd
 
 log = logs.logger
@@ -141,9 +142,11 @@ class Driver:
     schedule_times: list | None = None  # next_time of the stage's schedules, from a checkpoint
     wall_before: float = 0.0  # wall seconds of the sessions before this one (a resumed run)
     sessions: list = field(default_factory=list)  # one entry per resumption
+    adaptive_threads: bool = False  # the thread count follows the free cores (wcmps.threads)
 
     def __post_init__(self):
         self.constants = solver.Constants.from_scene(self.scene)
+        self.governor = ThreadGovernor(numba.get_num_threads()) if self.adaptive_threads else None
         self.writer = SeriesWriter(self.work / "vtk", "particles")
         self.interrupts = checkpoint.Interrupts()
         self.started = time.perf_counter()
@@ -197,7 +200,10 @@ class Driver:
     def guard(self, state: solver.State, c: solver.Constants) -> None:
         """After each step (the last callback): stop on SIGINT/SIGTERM with a checkpoint, and
         write one every checkpoint_interval s. Not at a step that ends its stage (a settled
-        fill): the next stage's first step does it."""
+        fill): the next stage's first step does it. With adaptive threads, between two steps
+        is where the thread count may change (``wcmps.threads``)."""
+        if self.governor is not None:
+            self.governor.poll()
         if state.stop_requested:
             return
         if self.interrupts.requested:
@@ -287,7 +293,11 @@ class Driver:
         """Run the remaining stages, write run.json, move the output into place. The run's log
         is written in the work folder (it moves with the output) until the move."""
         with logs.log_to_file(self.work):
-            status, message, metadata = self._execute(folder)
+            try:
+                status, message, metadata = self._execute(folder)
+            finally:
+                if self.governor is not None:  # the process's next run starts from the count it was given
+                    numba.set_num_threads(self.governor.max_threads)
         where = folder.commit(status == "complete")
         return RunResult(where, status, message, self.state.step, self.state.time, metadata["wall_seconds"], metadata)
 
@@ -349,6 +359,7 @@ class Driver:
                 "fill": fill, "warnings": warnings, "code_version": code_version(),
                 "scene_fingerprint": scene_fingerprint(self.scene.raw, self.end_time),
                 "resumed": self.sessions,
+                "thread_governor": self.governor.summary() if self.governor is not None else None,
                 "checkpoint": checkpoint.CHECKPOINT_FILE if status != "complete" and stored.exists() else None}
 
 
@@ -396,14 +407,17 @@ def _scene_text(scene: Scene) -> bytes | None:
 
 def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end_time: float | None = None,
               write_vtk: bool = True, wall_time_limit: float | None = None, overwrite: bool = False,
-              checkpoint_interval: float | None = DEFAULT_CHECKPOINT_INTERVAL) -> RunResult:
+              checkpoint_interval: float | None = DEFAULT_CHECKPOINT_INTERVAL,
+              adaptive_threads: bool = False) -> RunResult:
     """Build the particles of ``scene``, run it to ``end_time`` (default: the scene's) and write
     the results to ``out_dir``. A run its time-step bounds make too long, or whose particles
     would not fit in memory, is refused with a SceneError before anything is written, as is an
     ``out_dir`` that holds an earlier run (unless ``overwrite``) or anything else
     (``wcmps.output``). A blow-up raises nothing: the result says ``failed``; SIGINT/SIGTERM:
     ``interrupted``. ``wall_time_limit`` (s) stops each stage that runs longer (as a failure,
-    with a message); ``checkpoint_interval`` (s of wall time, None: only when interrupted)."""
+    with a message); ``checkpoint_interval`` (s of wall time, None: only when interrupted);
+    ``adaptive_threads``: Numba's thread count, at most the current one, follows the cores other
+    processes leave free (``wcmps.threads``), re-checked every 2 s."""
     end_time = scene.numerics.end_time if end_time is None else end_time
     resources.check_memory(scene)
     constants = solver.Constants.from_scene(scene)
@@ -418,7 +432,8 @@ def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end
             (work / "scene.toml").write_bytes(text)
         driver = Driver(scene, work, end_time, info, solver.new_state(particles), show_progress, write_vtk,
                         wall_time_limit, checkpoint_interval,
-                        stage="settling" if scene.settling is not None else "discharge")
+                        stage="settling" if scene.settling is not None else "discharge",
+                        adaptive_threads=adaptive_threads)
         return driver.execute(folder)
     finally:
         folder.release()
@@ -426,7 +441,8 @@ def run_scene(scene: Scene, out_dir: str | Path, show_progress: bool = True, end
 
 def resume_run(out_dir: str | Path, scene: Scene | None = None, show_progress: bool = True,
                end_time: float | None = None, wall_time_limit: float | None = None,
-               checkpoint_interval: float | None = DEFAULT_CHECKPOINT_INTERVAL) -> RunResult:
+               checkpoint_interval: float | None = DEFAULT_CHECKPOINT_INTERVAL,
+               adaptive_threads: bool = False) -> RunResult:
     """Continue the stopped run of ``out_dir`` (in OUT.partial or OUT) from its checkpoint.
     ``scene``, if given, must be the scene the run was started with; the code must be the same
     (OutputError, one line, otherwise). ``end_time``: a later end than the run's."""
@@ -449,7 +465,8 @@ def resume_run(out_dir: str | Path, scene: Scene | None = None, show_progress: b
             raise OutputError(f"--end-time = {end_time:g} s lies before the checkpoint's t = "
                               f"{payload['state'].time:g} s")
         driver = Driver(ran, work, end_time, payload["info"], payload["state"], show_progress,
-                        wall_time_limit=wall_time_limit, checkpoint_interval=checkpoint_interval)
+                        wall_time_limit=wall_time_limit, checkpoint_interval=checkpoint_interval,
+                        adaptive_threads=adaptive_threads)
         driver.restore(payload)
         return driver.execute(folder)
     finally:
