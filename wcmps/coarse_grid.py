@@ -32,6 +32,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
+# A silo's fluid fills its bounding box, about 20 particles to a cell of 1.5 re; a box with more
+# cells than particles holds mostly empty cells (``build``).
+MAX_CELLS_PER_PARTICLE = 1
+
 
 @njit(cache=True)
 def cell_aggregates(position, start, stop, cell_size, period):
@@ -171,12 +175,17 @@ def coarse_correction(residual, aggregate, factors, start, stop, coarse, out):
 
 def build(position: np.ndarray, coefficient: np.ndarray, diagonal: np.ndarray, offsets: np.ndarray,
           neighbours: np.ndarray, factor: float, start: int, cell_size: float, re: float,
-          period: float = 0.0) -> tuple:
+          period: float = 0.0) -> tuple | None:
     """The coarse level of Eq. 1 for the matrix of ``wcmps.viscous.apply_matrix``: returns
     (aggregate (N,), factors (2, n_c, width + 1), scratch (2, n_c)). cell_size in m (>= re keeps
-    the band narrow); factor = dt / rho0; re (m): the pairs' reach, which bounds the band."""
+    the band narrow); factor = dt / rho0; re (m): the pairs' reach, which bounds the band.
+    None when the fluid's bounding box holds more than MAX_CELLS_PER_PARTICLE cells per particle
+    (a few grains flung far from the rest): the empty cells would cost more than the coarse level
+    saves, and the step is solved with Jacobi alone."""
     stop = position.shape[0]
     aggregate, cells, columns = cell_aggregates(position, start, stop, cell_size, period)
+    if cells > MAX_CELLS_PER_PARTICLE * max(stop - start, 1) + 1:
+        return None
     cells = max(cells, 1)
     if period > 0.0:  # wrapped cells join the first and last columns: measure the band
         width = coarse_bandwidth(aggregate, offsets, neighbours, start, stop)

@@ -11,9 +11,10 @@ implicitly, the predictor velocity solves
 with the viscosities mu from the start of the step (lagged: the system is linear) and boundary
 neighbours j extrapolated from u_i by their wall condition (``wcmps.boundaries.wall_factors``,
 mu_j = mu_i). The matrix of component c is A_c = I + (dt/rho0)(D_c - C), D_c,ii = sum_j c_ij f_c,ij
-(f = 1 for fluid j), symmetric positive definite, so a Jacobi-preconditioned conjugate gradient
-solves it; the two components share the off-diagonal C and differ only in the wall part of
-their diagonals (normal and tangential to a wall). The matrix is never assembled: the pair
+(f = 1 for fluid j), symmetric positive definite, so a preconditioned conjugate gradient
+solves it (Jacobi, or by default Jacobi plus the coarse level of ``wcmps.coarse_grid``); the two
+components share the off-diagonal C and differ only in the wall part of their diagonals (normal
+and tangential to a wall). The matrix is never assembled: the pair
 coefficients c_ij are stored along the CSR neighbour list and applied in a prange loop.
 
 With numerics.viscous_form = "stress" the same CG solves A = I + (dt/rho0) K instead, K the
@@ -134,7 +135,7 @@ def _apply(vector, laplacian, stress_form, viscosity, shape, work, factor, start
 @njit(parallel=True, cache=True)
 def _conjugate_gradient(rhs, u, laplacian, stress_form, viscosity, shape, preconditioner, factor, start, tolerance,
                         max_iterations, two_level, coarse):
-    """Jacobi-preconditioned CG on rows [start, N) for both velocity components at once: two
+    """Preconditioned CG on rows [start, N) for both velocity components at once: two
     independent recurrences sharing the matrix for Eq. 18, whose components do not couple, one
     recurrence over the whole (N, 2) vector for the stress form, whose E_xy and deviator couple
     them. u: (N, 2) initial guess, overwritten.
@@ -249,7 +250,8 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
           offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
           max_iterations: int, pair_viscosity: str = "harmonic", period: float = 0.0,
           stress: StressGeometry | None = None, coarse_cell: float = 0.0) -> tuple[np.ndarray, int]:
-    """Solve A u = rhs for the fluid rows [start, N) by Jacobi-preconditioned CG.
+    """Solve A u = rhs for the fluid rows [start, N) by CG, preconditioned by Jacobi or (coarse_cell
+    > 0) by Jacobi plus a coarse level.
 
     rhs, guess: (N, 2); stick: (N, 2) Coulomb wall factors (``wcmps.boundaries.coulomb_stick``);
     factor = dt / rho0 (m^3 s / kg). Converged when the residual's norm is
@@ -276,6 +278,7 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
                                                                                  start)
         laplacian = (compact_coefficient, diagonal, compact_offsets, compact_neighbours)
         shape, preconditioner = _empty_shape(compact_neighbours.dtype), diagonal
+        coarse = None
         if coarse_cell > 0.0:
             coarse = build_coarse_level(position, compact_coefficient, diagonal, compact_offsets, compact_neighbours,
                                         factor, start, coarse_cell, re, period)
@@ -285,7 +288,8 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
         operator_diagonal(mu, shape, start, n, preconditioner)
         laplacian = (np.zeros(0), np.zeros((0, 2)), np.zeros(1, dtype=np.int64),
                      np.zeros(0, dtype=stress.neighbours.dtype))
-    two_level = stress is None and coarse_cell > 0.0
+        coarse = None  # the stress form couples the components: Jacobi
+    two_level = coarse is not None
     if not two_level:
         coarse = (np.zeros(0, dtype=np.int64), np.ones((2, 1, 1)), np.zeros((2, 1)))
     iterations = _conjugate_gradient(np.ascontiguousarray(rhs), u, laplacian, stress is not None, mu, shape,

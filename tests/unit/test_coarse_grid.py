@@ -120,3 +120,28 @@ def test_periodic_cells_measure_their_band():
     jacobi, _ = viscous.solve(*arguments)
     two_level, _ = viscous.solve(*arguments, coarse_cell=RE)
     assert np.allclose(two_level, jacobi, rtol=0, atol=1e-7 * np.abs(jacobi).max())
+
+
+def test_a_grain_flung_far_away_turns_the_coarse_level_off_for_the_step():
+    """One particle 10 m from the rest would fill the coarse band with empty cells: the step is
+    solved by Jacobi alone (same answer, same iterations as the plain Jacobi solve)."""
+    position, is_fluid, mu, nl, scale, frame = system()
+    position = position.copy()
+    position[-1] = (0.0, 10.0)
+    nl = neighbours.build(position, RE * 1.05)
+    frame, stick = with_condition(frame, is_fluid, "no_slip")
+    n = position.shape[0]
+    start = int((~is_fluid).sum())
+    coefficient = np.zeros(nl.neighbours.size)
+    diagonal = np.zeros((n, 2))
+    viscous.pair_coefficients(position, mu, is_fluid, frame, stick, BETA_MAX, nl.offsets, nl.neighbours, RE, scale,
+                              start, n, False, coefficient, diagonal)
+    offsets, neighbour_rows, compact = neighbours.compact_pairs(coefficient, nl.offsets, nl.neighbours, start)
+    assert coarse_grid.build(position, compact, diagonal, offsets, neighbour_rows, FACTOR, start, RE, RE) is None
+    rhs = np.zeros((n, 2))
+    rhs[start:] = np.random.default_rng(2).normal(size=(n - start, 2))
+    arguments = (rhs, rhs, position, mu, is_fluid, frame, stick, BETA_MAX, nl.offsets, nl.neighbours, RE, scale,
+                 FACTOR, start, 1e-10, 2000)
+    jacobi, jacobi_iterations = viscous.solve(*arguments)
+    guarded, guarded_iterations = viscous.solve(*arguments, coarse_cell=RE)
+    assert guarded_iterations == jacobi_iterations and np.array_equal(guarded, jacobi)
