@@ -35,17 +35,20 @@ def threads_for(cores: int, others: float, max_threads: int) -> int:
 
 
 def machine_busy_seconds(path: Path = PROC_STAT) -> float | None:
-    """CPU seconds the whole machine has been busy since boot (all CPUs: the first line of
-    /proc/stat less its idle and iowait columns), or None where there is no /proc/stat."""
+    """CPU seconds the machine's processes have used since boot, all CPUs: the first line of
+    /proc/stat, its user, nice, system, irq and softirq columns; or None where there is no
+    /proc/stat. Not steal: the time a virtual machine's host gave to other guests is no process
+    of this machine, and counting it (about 0.3 of a core on this project's machine while a run
+    held both cores) made a run on an otherwise idle machine drop a thread and take it back
+    every few seconds. Guest time is already inside user."""
     try:
         fields = path.read_text().split("\n", 1)[0].split()
     except OSError:
         return None
-    if not fields or fields[0] != "cpu":
+    if len(fields) < 8 or fields[0] != "cpu":
         return None
-    ticks = [int(value) for value in fields[1:]]
-    idle = ticks[3] + (ticks[4] if len(ticks) > 4 else 0)
-    return (sum(ticks[:8]) - idle) / os.sysconf("SC_CLK_TCK")  # guest time is already in user
+    user, nice, system, _idle, _iowait, irq, softirq = (int(value) for value in fields[1:8])
+    return (user + nice + system + irq + softirq) / os.sysconf("SC_CLK_TCK")
 
 
 def own_busy_seconds() -> float:
@@ -63,8 +66,9 @@ def usable_cores() -> int:
 
 
 class ThreadGovernor:
-    """Sets Numba's thread count by Eq. T1 every ``interval`` s of wall time (``poll`` from the
-    time-step loop, between parallel regions). ``changes`` counts the changes made; ``lowest``
+    """Sets Numba's thread count by Eq. T1, measured over each ``interval`` s of wall time and
+    applied when two intervals in a row ask for it (``poll`` from the time-step loop, between
+    parallel regions). ``changes`` counts the changes made; ``lowest``
     is the fewest threads used. The readers are arguments so that a test can drive it."""
 
     def __init__(self, max_threads: int, interval: float = POLL_INTERVAL_S,
@@ -82,6 +86,7 @@ class ThreadGovernor:
         self.changes = 0
         self.lowest = max_threads
         self._last = self._sample()
+        self._wanted_before = max_threads
 
     def _sample(self) -> tuple[float, float | None, float]:
         return self.clock(), self.machine(), self.own()
@@ -101,7 +106,11 @@ class ThreadGovernor:
         wall = self._last[0] - then_wall
         others = max(0.0, (self._last[1] - then_machine) - (self._last[2] - then_own)) / wall
         wanted = threads_for(self.cores, others, self.max_threads)
-        if wanted != self.threads:
+        # a change needs two polls in a row that want it: a one-off burst (a shell command,
+        # a file copy) should not cost a run its thread for a poll interval and back
+        confirmed = wanted == self._wanted_before
+        self._wanted_before = wanted
+        if wanted != self.threads and confirmed:
             log.info("other processes use %.1f of %d cores: %d thread(s) instead of %d", others, self.cores,
                      wanted, self.threads)
             self.set_threads(wanted)

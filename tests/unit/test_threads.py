@@ -39,16 +39,30 @@ def test_threads_for_never_exceeds_the_given_count():
 def test_governor_steps_down_under_load_and_back_up_when_it_ends():
     fake = FakeMachine()
     governor = fake.governor()
-    fake.advance(1.0, own_cores=2.0, other_cores=0.0)
+    fake.advance(1.0, own_cores=1.3, other_cores=0.7)  # another CPU-bound process shares the cores
     assert governor.poll() == 2 and fake.set_calls == []  # not yet an interval
-    fake.advance(1.5, own_cores=1.0, other_cores=1.0)  # another CPU-bound process took one core
+    fake.advance(1.5, own_cores=1.3, other_cores=0.7)
+    assert governor.poll() == 2 and fake.set_calls == []  # one interval: not yet
+    fake.advance(2.0, own_cores=1.3, other_cores=0.7)  # still there: one thread
     assert governor.poll() == 1 and fake.set_calls == [1]
     fake.advance(2.0, own_cores=1.0, other_cores=1.0)  # still there: no change
     assert governor.poll() == 1 and fake.set_calls == [1]
     fake.advance(2.0, own_cores=1.0, other_cores=0.0)  # it stopped
+    fake.advance(0.0, own_cores=0.0, other_cores=0.0)
+    assert governor.poll() == 1
+    fake.advance(2.0, own_cores=1.0, other_cores=0.0)
     assert governor.poll() == 2 and fake.set_calls == [1, 2]
     assert governor.summary() == {"adaptive": True, "max_threads": 2, "changes": 2, "fewest_threads": 1,
                                   "active": True}
+
+
+def test_a_burst_of_one_interval_changes_nothing():
+    fake = FakeMachine()
+    governor = fake.governor()
+    for others in (0.0, 0.9, 0.0, 0.8, 0.1):  # a shell command now and then
+        fake.advance(2.0, own_cores=2.0 - others, other_cores=others)
+        assert governor.poll() == 2
+    assert fake.set_calls == [] and governor.changes == 0
 
 
 def test_governor_does_nothing_without_proc_stat(tmp_path):
@@ -62,6 +76,7 @@ def test_governor_does_nothing_without_proc_stat(tmp_path):
 def test_machine_busy_seconds_reads_the_cpu_line(tmp_path, monkeypatch):
     stat = tmp_path / "stat"
     # user nice system idle iowait irq softirq steal guest guest_nice (ticks)
-    stat.write_text("cpu  400 10 90 1000 50 5 5 0 0 0\ncpu0 200 5 45 500 25 2 3 0 0 0\n")
+    stat.write_text("cpu  400 10 90 1000 50 5 5 70 0 0\ncpu0 200 5 45 500 25 2 3 35 0 0\n")
     monkeypatch.setattr(threads.os, "sysconf", lambda name: 100)
+    # idle, iowait and steal (70: the host's other guests) are not this machine's processes
     assert threads.machine_busy_seconds(stat) == pytest.approx((400 + 10 + 90 + 5 + 5) / 100)
