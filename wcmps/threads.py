@@ -9,9 +9,10 @@ less this process's own CPU time) and sets the thread count to the cores they le
 
     threads = clamp(cores - round(others), 1, max_threads),                              (T1)
 
-others in cores (CPU seconds per wall second), cores the CPUs this process may run on. A run
-whose thread count was fixed by the user (``--threads N``) has no governor: its thread count,
-hence its reduction order and its bits, stay what was asked.
+others in cores (CPU seconds per wall second), cores the CPUs this process may run on; a new
+count is applied when two successive intervals ask for it, so a one-off burst changes nothing.
+A run whose thread count was fixed by the user (``--threads N``) has no governor: its thread
+count, hence its reduction order and its bits, stay what was asked.
 """
 
 from __future__ import annotations
@@ -68,8 +69,8 @@ def usable_cores() -> int:
 class ThreadGovernor:
     """Sets Numba's thread count by Eq. T1, measured over each ``interval`` s of wall time and
     applied when two intervals in a row ask for it (``poll`` from the time-step loop, between
-    parallel regions). ``changes`` counts the changes made; ``lowest``
-    is the fewest threads used. The readers are arguments so that a test can drive it."""
+    parallel regions). ``changes`` counts the changes made; ``lowest`` is the fewest threads
+    used. The readers are arguments so that a test can drive it."""
 
     def __init__(self, max_threads: int, interval: float = POLL_INTERVAL_S,
                  machine: Callable[[], float | None] = machine_busy_seconds,
