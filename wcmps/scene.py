@@ -131,7 +131,7 @@ NUMERICS_SCHEMA = {
                                doc="explicit: viscous dt bound enforced; implicit: CG solve of Eq. 18 each step"),
     "implicit_tolerance": Key("float", default=1e-6, low=1e-12, high=1e-2,
                               doc="relative residual at which the implicit viscous solve stops"),
-    "viscous_preconditioner": Key("str", default="two_level", choices=("jacobi", "two_level"),
+    "viscous_preconditioner": Key("str", default="jacobi", choices=("jacobi", "two_level"),
                                   doc="preconditioner of the implicit solve's CG: jacobi = the matrix's diagonal; "
                                       "two_level = the diagonal plus a coarse correction on square cells of "
                                       "coarse_cell_over_re kernel radii (wcmps.coarse_grid, Eq. 1; Eq. 18 only, "
@@ -275,7 +275,7 @@ class Numerics:
     hourglass_coefficient: float = 1.0
     strain_rate_operator: str = "mps"
     pressure_gradient_operator: str = "mps"
-    viscous_preconditioner: str = "two_level"
+    viscous_preconditioner: str = "jacobi"
     coarse_cell_over_re: float = 1.5
     particle_shifting: str = "none"
     shifting_coefficient: float = 2.0

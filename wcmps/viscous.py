@@ -12,7 +12,7 @@ with the viscosities mu from the start of the step (lagged: the system is linear
 neighbours j extrapolated from u_i by their wall condition (``wcmps.boundaries.wall_factors``,
 mu_j = mu_i). The matrix of component c is A_c = I + (dt/rho0)(D_c - C), D_c,ii = sum_j c_ij f_c,ij
 (f = 1 for fluid j), symmetric positive definite, so a preconditioned conjugate gradient
-solves it (Jacobi, or by default Jacobi plus the coarse level of ``wcmps.coarse_grid``); the two
+solves it (Jacobi, or Jacobi plus the coarse level of ``wcmps.coarse_grid``); the two
 components share the off-diagonal C and differ only in the wall part of their diagonals (normal
 and tangential to a wall). The matrix is never assembled: the pair
 coefficients c_ij are stored along the CSR neighbour list and applied in a prange loop.
