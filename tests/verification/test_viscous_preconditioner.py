@@ -1,8 +1,11 @@
-"""The two-level preconditioner of the implicit viscous solve changes the cost, not the answer.
+"""On the silo, the two-level preconditioner of the implicit viscous solve (an option) changes the
+cost, not the answer.
 
 Both preconditioners solve Eq. 18 to the same relative residual (numerics.implicit_tolerance,
 1e-6), so the runs differ by what that residual lets through, amplified by the particles' own
-chaotic motion. Issue 13's acceptance: for the same scene and model, the steady rate within 1 %
+chaotic motion. (Not everywhere: the drained heap of test_granular_heap.py comes to rest 1.3 deg
+lower with two-level at 1e-6, which is why Jacobi stays the default; session 10 measurements,
+section 5.) Issue 13's acceptance: for the same scene and model, the steady rate within 1 %
 and the free-surface NRMSE (against the stored DEM reference) within 0.5 points. Checked on the
 shipped silo at l0 = 5 mm (whole lattice columns in the 150 mm silo and its 40 mm orifice), the
 full settle + 1 s, through the campaign (`wcmps campaign --study preconditioner --l0 0.005`) so
