@@ -11,9 +11,14 @@ from tests.unit.test_viscous import BETA_MAX, RE, dense_matrix, system, with_con
 FACTOR = 1e-3 / 950.0  # dt / rho0 with dt = 1 ms: mu_max = 1e4 Pa s gives couplings ~1e3 times I
 
 
-def compact_system(condition="coulomb"):
-    """The pair coefficients of the test system of test_viscous, compacted as the solve does."""
+def compact_system(condition="coulomb", flung=None):
+    """The pair coefficients of the test system of test_viscous, compacted as the solve does;
+    ``flung``: (x, y) (m) to move its last particle to, far from the rest."""
     position, is_fluid, mu, nl, scale, frame = system()
+    if flung is not None:
+        position = position.copy()
+        position[-1] = flung
+        nl = neighbours.build(position, RE * 1.05)
     frame, stick = with_condition(frame, is_fluid, condition)
     n = position.shape[0]
     start = int((~is_fluid).sum())
@@ -125,18 +130,9 @@ def test_periodic_cells_measure_their_band():
 def test_a_grain_flung_far_away_turns_the_coarse_level_off_for_the_step():
     """One particle 10 m from the rest would fill the coarse band with empty cells: the step is
     solved by Jacobi alone (same answer, same iterations as the plain Jacobi solve)."""
-    position, is_fluid, mu, nl, scale, frame = system()
-    position = position.copy()
-    position[-1] = (0.0, 10.0)
-    nl = neighbours.build(position, RE * 1.05)
-    frame, stick = with_condition(frame, is_fluid, "no_slip")
+    position, is_fluid, mu, nl, scale, frame, stick, start, matrix = compact_system("no_slip", flung=(0.0, 10.0))
+    compact, diagonal, offsets, neighbour_rows = matrix
     n = position.shape[0]
-    start = int((~is_fluid).sum())
-    coefficient = np.zeros(nl.neighbours.size)
-    diagonal = np.zeros((n, 2))
-    viscous.pair_coefficients(position, mu, is_fluid, frame, stick, BETA_MAX, nl.offsets, nl.neighbours, RE, scale,
-                              start, n, False, coefficient, diagonal)
-    offsets, neighbour_rows, compact = neighbours.compact_pairs(coefficient, nl.offsets, nl.neighbours, start)
     assert coarse_grid.build(position, compact, diagonal, offsets, neighbour_rows, FACTOR, start, RE, RE) is None
     rhs = np.zeros((n, 2))
     rhs[start:] = np.random.default_rng(2).normal(size=(n - start, 2))
