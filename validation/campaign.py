@@ -909,7 +909,7 @@ CASE_COLUMNS = ("case", "setting", "status", "message", "l0_m", "orifice_width_m
                 "viscosity_treatment",
                 "end_time_s", "time_reached_s", "wall_seconds", "steps", "particles", "fluid_particles",
                 "particle_steps_per_second", "mean_neighbours", "threads", "steady_rate_kg_per_s_per_m",
-                "run", "fill_mass_error", "warnings")
+                "steady_rate_standard_error_kg_per_s_per_m", "run", "fill_mass_error", "warnings")
 METRIC_COLUMNS = ("case", "observable", "time_s", "level_m", "nrmse", "reading", "points")
 
 
@@ -951,7 +951,9 @@ def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list
                              "level_m": s.level, "nrmse": s.nrmse, "reading": s.reading, "points": s.points}
                             for s in scores]
             row.update(summarise(scores))
-            row["steady_rate_kg_per_s_per_m"] = obs.read_steady(case_folder)[0].rate
+            steady = obs.read_steady(case_folder)[0]
+            row["steady_rate_kg_per_s_per_m"] = steady.rate
+            row["steady_rate_standard_error_kg_per_s_per_m"] = steady.standard_error
         case_rows.append(row)
     summary_columns = sorted({key for row in case_rows for key in row if key.startswith("nrmse_")},
                              key=lambda key: (not key.startswith("nrmse_surface"), not key.startswith("nrmse_vertical"),
@@ -961,8 +963,9 @@ def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list
     if context.get("study") == "resolution":
         filled = [{**{c: math.nan for c in summary_columns}, **row} for row in case_rows]
         _write_table(folder / "convergence.csv", ("observable", "order", "l0_values_m"), convergence(filled))
-    reference_rate = obs.read_steady(reference_folder)[0].rate
-    context = {**context, "reference_steady_rate_kg_per_s_per_m": reference_rate,
+    reference_steady = obs.read_steady(reference_folder)[0]
+    context = {**context, "reference_steady_rate_kg_per_s_per_m": reference_steady.rate,
+               "reference_steady_rate_standard_error_kg_per_s_per_m": reference_steady.standard_error,
                "summary_columns": summary_columns}
     (folder / "campaign.json").write_text(json.dumps(json_safe(context), indent=2) + "\n")
     report.render(folder)

@@ -110,12 +110,40 @@ class Discharge:
 
 @dataclass(frozen=True)
 class SteadyRate:
-    """rate: kg/s per metre; window (start, end) s; samples in it; residual: rms misfit, kg/m."""
+    """rate: kg/s per metre; window (start, end) s; samples in it; residual: rms misfit, kg/m;
+    standard_error: of the rate, kg/s per metre, by batch means (``rate_standard_error``; nan
+    where a batch holds fewer than 3 samples)."""
 
     rate: float
     window: tuple[float, float]
     samples: int
     residual: float
+    standard_error: float = math.nan
+
+
+RATE_BATCHES = 4
+
+
+def mass_slope(time: np.ndarray, mass: np.ndarray) -> tuple[float, float]:
+    """Least-squares slope dM/dt of mass (n,) against time (n,) and the rms misfit of the line."""
+    slope, intercept = np.polyfit(time, mass, 1)
+    return float(slope), float(np.sqrt(np.mean((mass - (slope * time + intercept)) ** 2)))
+
+
+def rate_standard_error(time: np.ndarray, mass: np.ndarray, batches: int = RATE_BATCHES) -> float:
+    """Standard error of the slope of mass(time) by batch means: the window cut into ``batches``
+    equal spans of time, the slope fitted in each, s = std(slopes) / sqrt(batches) (kg/s per
+    metre). The misfit of one line over correlated samples (the flow's surges last ~0.1 s) would
+    understate the error; batches long against that correlation are nearly independent
+    (Flyvbjerg & Petersen 1989, J. Chem. Phys. 91:461). nan where a batch holds < 3 samples."""
+    edges = np.linspace(time[0], time[-1], batches + 1)
+    slopes = []
+    for low, high in zip(edges[:-1], edges[1:]):
+        chosen = (time >= low - 1e-12) & (time <= high + 1e-12)
+        if chosen.sum() < 3:
+            return math.nan
+        slopes.append(mass_slope(time[chosen], mass[chosen])[0])
+    return float(np.std(slopes, ddof=1) / math.sqrt(batches))
 
 
 @dataclass(frozen=True)
@@ -235,10 +263,9 @@ def steady_rate(discharge: Discharge, window: tuple[float, float]) -> SteadyRate
         raise ValidationError(f"the steady-rate window {window[0]:g} to {window[1]:g} s holds "
                               f"{int(chosen.sum())} discharge samples; it needs at least 3")
     time, mass = discharge.time[chosen], discharge.mass_inside[chosen]
-    slope, intercept = np.polyfit(time, mass, 1)
-    residual = float(np.sqrt(np.mean((mass - (slope * time + intercept)) ** 2)))
-    return SteadyRate(rate=float(-slope), window=(float(window[0]), float(window[1])),
-                      samples=int(chosen.sum()), residual=residual)
+    slope, residual = mass_slope(time, mass)
+    return SteadyRate(rate=-slope, window=(float(window[0]), float(window[1])), samples=int(chosen.sum()),
+                      residual=residual, standard_error=rate_standard_error(time, mass))
 
 
 def pick(series: Sequence[Fields], time: float, tolerance: float, source: str) -> Fields:
@@ -489,7 +516,7 @@ SURFACE_COLUMNS = ("time_s", "x_m", "height_m", "threshold_kg_per_m3")
 VELOCITY_COLUMNS = ("time_s", "level_m", "band_m", "x_m", "vertical_velocity_m_per_s")
 DISCHARGE_COLUMNS = ("time_s", "mass_inside_kg_per_m", "discharged_mass_kg_per_m", "discharge_rate_kg_per_s_per_m")
 STEADY_COLUMNS = ("rate_kg_per_s_per_m", "window_start_s", "window_end_s", "samples", "residual_kg_per_m",
-                  "settled_bulk_density_kg_per_m3")
+                  "settled_bulk_density_kg_per_m3", "rate_standard_error_kg_per_s_per_m")
 
 
 def _number(value: float) -> str:
@@ -543,7 +570,8 @@ def write_observables(folder: str | Path, observables: Observables, snapshots: b
     _write_csv(folder / DISCHARGE_CSV, DISCHARGE_COLUMNS, zip(d.time, d.mass_inside, d.discharged, d.rate))
     s = observables.steady
     _write_csv(folder / STEADY_CSV, STEADY_COLUMNS,
-               [(s.rate, s.window[0], s.window[1], s.samples, s.residual, observables.settled_density)])
+               [(s.rate, s.window[0], s.window[1], s.samples, s.residual, observables.settled_density,
+                 s.standard_error)])
     if snapshots:
         from dem_reference.coarse_grain import write_field_series
 
@@ -592,5 +620,6 @@ def read_steady(folder: str | Path) -> tuple[SteadyRate, float]:
     row = _columns(Path(folder) / STEADY_CSV, STEADY_COLUMNS).iloc[0]
     rate = SteadyRate(rate=float(row["rate_kg_per_s_per_m"]),
                       window=(float(row["window_start_s"]), float(row["window_end_s"])),
-                      samples=int(row["samples"]), residual=float(row["residual_kg_per_m"]))
+                      samples=int(row["samples"]), residual=float(row["residual_kg_per_m"]),
+                      standard_error=float(row["rate_standard_error_kg_per_s_per_m"]))
     return rate, float(row["settled_bulk_density_kg_per_m3"])

@@ -546,18 +546,29 @@ def _metrics_table(rows: list[dict]) -> Table:
 
 def _cases_table(cases: list[dict], columns: list[str], context: dict) -> Table:
     header = ("case", "setting", "status", "wall time (s)", "steps", "particles", "particle-steps/s",
-              "mean neighbours", "threads", "steady rate (kg/s/m)") + tuple(
+              "mean neighbours", "threads", "steady rate ± s.e. (kg/s/m)") + tuple(
         f"NRMSE {c.removeprefix('nrmse_')}" for c in columns)
     body = [(case["case"], case["setting"], case["status"], _figure_number(case["wall_seconds"], "{:.1f}"),
              case["steps"], case["particles"], _figure_number(case["particle_steps_per_second"], "{:.3g}"),
              _figure_number(case["mean_neighbours"], "{:.1f}"), case["threads"],
-             _figure_number(case["steady_rate_kg_per_s_per_m"], "{:.4g}"))
+             _rate_cell(case["steady_rate_kg_per_s_per_m"], case.get("steady_rate_standard_error_kg_per_s_per_m")))
             + tuple(_with_reading(case.get(c, "")) for c in columns) for case in cases]
     wall = context.get("reference_wall_seconds")
     body.append(("DEM reference", f"LIGGGHTS, ranks {context.get('reference_ranks')}", "stored",
                  "" if wall is None else f"{wall:.1f}", "", "", "", "", "",
-                 f"{context['reference_steady_rate_kg_per_s_per_m']:.4g}") + ("",) * len(columns))
+                 _rate_cell(context["reference_steady_rate_kg_per_s_per_m"],
+                            context.get("reference_steady_rate_standard_error_kg_per_s_per_m")))
+            + ("",) * len(columns))
     return Table.of(header, body)
+
+
+def _rate_cell(rate, standard_error) -> str:
+    """"25.39 ± 0.61": the steady rate and its batch-means standard error (kg/s/m), the rate
+    alone where the error is missing (an older table) or undefined."""
+    error = number(standard_error) if standard_error not in (None, "") else math.nan
+    if math.isnan(error):
+        return _figure_number(rate, "{:.4g}")
+    return f"{_figure_number(rate, '{:.4g}')} ± {error:.2g}"
 
 
 def blocks(folder: Path) -> list:

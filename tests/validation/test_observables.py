@@ -189,6 +189,34 @@ def test_steady_rate_is_the_slope_after_the_transient():
     np.testing.assert_allclose(discharge.rate[linear], 12.0, rtol=1e-9)
 
 
+def test_rate_standard_error_of_a_steady_and_of_a_surging_discharge():
+    """Batch means: a straight M(t) has no error; four spans of 0.2 s at 10, 12, 14 and 16 kg/s/m
+    give batch slopes of exactly those, so s = std(10, 12, 14, 16) / sqrt(4) = 1.291."""
+    steady = obs.steady_rate(discharge_with_rate(), (0.2, 1.0))
+    assert steady.standard_error < 1e-9
+    time = np.round(np.arange(0.0, 1.0 + 1e-9, 0.01), 10)
+    rate = np.select([time <= 0.4, time <= 0.6, time <= 0.8], [10.0, 12.0, 14.0], 16.0)
+    inside = 40.0 - np.concatenate([[0.0], np.cumsum(rate[1:] * 0.01)])
+    surging = obs.steady_rate(obs.Discharge(time, inside, inside[0] - inside), (0.2, 1.0))
+    assert surging.standard_error == pytest.approx(np.std([10.0, 12.0, 14.0, 16.0], ddof=1) / 2.0, rel=1e-9)
+
+
+def test_rate_standard_error_is_the_scatter_of_the_rate_over_realisations():
+    """1000 discharges whose rate has independent noise (sd 5 kg/s/m per 10 ms sample): the
+    rms of the batch-means errors must be the standard deviation of the fitted rates over the
+    realisations, within 10 % (the Monte Carlo scatter of either is ~2-3 %; measured -3.4 %)."""
+    rng = np.random.default_rng(1)
+    time = np.round(np.arange(0.0, 1.0 + 1e-9, 0.01), 10)
+    rates, errors = [], []
+    for _ in range(1000):
+        rate = 20.0 + 5.0 * rng.standard_normal(time.size)
+        inside = 40.0 - np.concatenate([[0.0], np.cumsum(rate[1:] * 0.01)])
+        fit = obs.steady_rate(obs.Discharge(time, inside, inside[0] - inside), (0.2, 1.0))
+        rates.append(fit.rate)
+        errors.append(fit.standard_error)
+    assert math.sqrt(np.mean(np.square(errors))) == pytest.approx(np.std(rates), rel=0.1)
+
+
 def test_steady_window_of_a_short_run_is_its_second_half():
     assert obs.steady_window(0.3) == (0.15, 0.3)
     assert obs.steady_window(1.0) == (0.2, 1.0)
