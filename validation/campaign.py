@@ -103,6 +103,11 @@ WALL_VARIANTS = {
     "coulomb_depth": {"geometry.wall_conditions": {"all": _coulomb(WALL_FRICTION)},
                       "geometry.front_back_walls": {"depth": SILO_DEPTH, "friction_angle": WALL_FRICTION}},
     "free_slip": {"geometry.wall_conditions": {"all": "free_slip"}, "geometry.front_back_walls": None},
+    # the scene's walls with the front/back friction as a drag in the implicit solve instead of
+    # a split step after it (numerics.front_back_friction; 3 reweighted solves per step)
+    "coulomb_depth_implicit": {"geometry.wall_conditions": {"all": _coulomb(WALL_FRICTION)},
+                               "geometry.front_back_walls": {"depth": SILO_DEPTH, "friction_angle": WALL_FRICTION},
+                               "numerics.front_back_friction": "implicit_drag", "numerics.front_back_sweeps": 3},
 }
 
 

@@ -105,11 +105,13 @@ def acceleration(t: np.ndarray, u: np.ndarray) -> float:
     return float(np.polyfit(t[late], u[late], 1)[0])
 
 
-def decelerate(depth: float = 0.04, v0: float = 0.2, end: float = 0.6):
+def decelerate(depth: float = 0.04, v0: float = 0.2, end: float = 0.6, numerics: dict | None = None):
     """The settled block set sliding at v0 on a level free-slip bed between front and back walls
-    ``depth`` apart. Returns (times, mean velocity, mean p_mech of the block (Pa)), each (K,)."""
+    ``depth`` apart; ``numerics``: further [numerics] keys of the sliding stage (e.g. the
+    front/back friction scheme). Returns (times, mean velocity, mean p_mech of the block (Pa)),
+    each (K,)."""
     front_back = f"[geometry.front_back_walls]\ndepth = {depth}\nfriction_angle = {DELTA}"
-    scene = block_scene(0.0, '"free_slip"', front_back=front_back)
+    scene = block_scene(0.0, '"free_slip"', front_back=front_back, numerics=numerics)
     state = settled('"free_slip"', front_back)
     p = state.particles
     p.velocity[p.first_fluid:, 0] += v0

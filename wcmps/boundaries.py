@@ -375,3 +375,25 @@ def front_back_friction(position, velocity, mech_pressure, coefficient, dt, star
         velocity[i, 1] = factor * uy
         position[i, 0] += dt * (factor - 1.0) * ux
         position[i, 1] += dt * (factor - 1.0) * uy
+
+
+@njit(parallel=True, cache=True)
+def front_back_drag(velocity, mech_pressure, coefficient, rho0, dt, cap, start, stop, out):
+    """The front/back walls' Coulomb force as a drag of the implicit viscous solve
+    (numerics.front_back_friction = "implicit_drag"): the force per volume -rho0 b_i u_i / |u_i|
+    of ``front_back_friction``, b_i = coefficient p_mech,i (m/s^2), written -D_i u_i with
+    D_i = rho0 b_i / |u_i^n| (kg/(m^3 s)), |u^n| the speed at the start of the step (lagged, so
+    the solve stays linear), and added to the diagonal D_c,ii of Eq. 18 (A = I + (dt/rho0)(D - C)).
+
+    Why in the solve: as a split step after it, each grain loses at most its own speed, so where
+    the near-rigid solve (couplings ~1e3 times the mass term at the viscosity cap) moves a block
+    of grains together, the grains that friction stops give up less than their share and the block
+    keeps moving; the answer then moved by 8 % each time dt halved (5 mm silo). In the solve the
+    block feels the sum of its grains' friction. The speed is floored at dt b_i / cap, so
+    dt D_i / rho0 <= cap: a grain the friction holds (driving acceleration a < b) creeps at
+    a dt / cap instead of stopping (Coulomb regularised by the time step; it vanishes with dt).
+    velocity: (N, 2) m/s; mech_pressure: (N,) Pa; out: (N,) the D_i of rows [start, stop)."""
+    for i in prange(start, stop):
+        b = coefficient * max(mech_pressure[i], 0.0)
+        speed = np.sqrt(velocity[i, 0] ** 2 + velocity[i, 1] ** 2)
+        out[i] = rho0 * b / max(speed, dt * b / cap) if b > 0.0 else 0.0

@@ -153,6 +153,21 @@ NUMERICS_SCHEMA = {
                              "it would pass the friction cap, from the slip at the start of the step "
                              "(wall_friction_sweeps re-evaluates it); split_step = free slip in the solve, then the "
                              "exact Coulomb update of the tangential velocity (as the front/back walls)"),
+    "front_back_friction": Key("str", default="split_step", choices=("split_step", "implicit_drag"),
+                               doc="front/back walls (geometry.front_back_walls): split_step = after the step, "
+                                   "each grain loses dt b of its speed (b = 2 tan(delta) p / (rho0 T)), clipped at "
+                                   "rest; implicit_drag = the same Coulomb force as a drag b / |u| in the implicit "
+                                   "viscous solve, |u| lagged from the start of the step (needs viscosity_treatment "
+                                   "= \"implicit\" and viscous_form = \"laplacian\"; wcmps.boundaries.front_back_drag)"),
+    "front_back_drag_cap": Key("float", default=1.0e3, low=1.0, high=1.0e8,
+                               doc="front_back_friction = \"implicit_drag\": K, the largest dt b / |u| (the drag's "
+                                   "share of the solve's diagonal over the mass term); a held grain creeps at "
+                                   "most a dt / K under a driving acceleration a (dimensionless)"),
+    "front_back_sweeps": Key("int", default=1, low=1, high=20,
+                             doc="front_back_friction = \"implicit_drag\": implicit viscous solves per step; "
+                                 "k > 1 re-evaluates the drag from the solved speed and solves again, k - 1 times "
+                                 "(iteratively reweighted least squares: each solve lowers the step's convex "
+                                 "Coulomb functional, whose minimum is the backward-Euler Coulomb step)"),
     "wall_friction_sweeps": Key("int", default=1, low=1, high=20,
                                 doc="implicit viscous solves per step where a wall is coulomb: 1 = the wall factors lagged from "
                                     "the start of the step; k > 1 re-evaluates them from the solved velocity and "
@@ -282,6 +297,9 @@ class Numerics:
     wall_friction: str = "lagged_drag"
     wall_friction_sweeps: int = 1
     wall_friction_tolerance: float = 1e-3
+    front_back_friction: str = "split_step"
+    front_back_drag_cap: float = 1.0e3
+    front_back_sweeps: int = 1
 
     @property
     def re(self) -> float:
@@ -589,7 +607,22 @@ def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, .
         fill_height = max(b.y[1] for b in blocks) - min(b.y[0] for b in blocks)
         sound_speed = values["sound_speed_factor"] * math.sqrt(2.0 * gravity * fill_height)
     values = dict(values, sound_speed=float(sound_speed))
+    _check_front_back_drag(values, geometry)
     return Numerics(**values)
+
+
+def _check_front_back_drag(values: dict[str, Any], geometry: Geometry) -> None:
+    """numerics.front_back_friction = "implicit_drag" puts the drag on the diagonal of the implicit
+    Eq. 18 solve, so it needs that solve (an explicit or stress-form viscous step has no place
+    for it)."""
+    if values["front_back_friction"] != "implicit_drag":
+        return
+    if values["viscosity_treatment"] != "implicit":
+        raise SceneError("numerics.front_back_friction = \"implicit_drag\" needs numerics.viscosity_treatment = "
+                         f"\"implicit\" (got {values['viscosity_treatment']!r}); or use \"split_step\"")
+    if values["viscous_form"] != "laplacian":
+        raise SceneError("numerics.front_back_friction = \"implicit_drag\" needs numerics.viscous_form = "
+                         f"\"laplacian\" (got {values['viscous_form']!r}); or use \"split_step\"")
 
 
 def help_text() -> str:

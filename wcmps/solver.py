@@ -74,6 +74,9 @@ class Constants:
     period: float = 0.0  # m, the x period of a geometry.periodic scene (its width); 0 = not periodic
     stress_form: bool = False  # numerics.viscous_form = "stress" (wcmps.stress_divergence); False = Eq. 18
     hourglass_coefficient: float = 1.0  # numerics.hourglass_coefficient, kappa of Eq. SD3
+    front_back_implicit: bool = False  # numerics.front_back_friction = "implicit_drag"
+    front_back_drag_cap: float = 1.0e3  # numerics.front_back_drag_cap, K of boundaries.front_back_drag
+    front_back_sweeps: int = 1  # numerics.front_back_sweeps
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -108,6 +111,8 @@ class Constants:
             coarse_cell=num.coarse_cell_over_re * num.re if num.viscous_preconditioner == "two_level" else 0.0,
             shifting_coefficient=num.shifting_coefficient if num.particle_shifting == "fickian" else 0.0,
             stress_form=num.viscous_form == "stress", hourglass_coefficient=num.hourglass_coefficient,
+            front_back_implicit=num.front_back_friction == "implicit_drag",
+            front_back_drag_cap=num.front_back_drag_cap, front_back_sweeps=num.front_back_sweeps,
         )
 
     @property
@@ -338,29 +343,63 @@ def stress_geometry(p: Particles, c: Constants, nl: neighbours.NeighbourList, is
                                       c.pair_viscosity, c.period)
 
 
+def front_back_drag(p: Particles, c: Constants, mech: np.ndarray, dt: float,
+                    velocity: np.ndarray | None = None) -> np.ndarray | None:
+    """The drag D_i (N,) kg/(m^3 s) of the front/back walls in the implicit solve
+    (``boundaries.front_back_drag``), from ``velocity`` (N, 2; default: the particles' velocity
+    at the start of the step); None without front/back walls."""
+    if c.front_back_coefficient <= 0:
+        return None
+    drag = np.zeros(p.count)
+    boundaries.front_back_drag(p.velocity if velocity is None else velocity, mech, c.front_back_coefficient,
+                               c.rho0, dt, c.front_back_drag_cap, p.first_fluid, p.count, drag)
+    return drag
+
+
+@dataclass
+class FrontBackDrag:
+    """What the implicit solve needs to re-evaluate the front/back drag from a solved velocity:
+    the drag of the first solve (N,), p_mech (N,) Pa and dt (s)."""
+
+    drag: np.ndarray
+    mech: np.ndarray
+    dt: float
+
+
 def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray,
-                           stick: np.ndarray, guess: np.ndarray, dt: float) -> tuple[np.ndarray, int]:
+                           stick: np.ndarray, guess: np.ndarray, dt: float,
+                           front_back: FrontBackDrag | None = None) -> tuple[np.ndarray, int]:
     """Eq. 18 solved by CG for the new velocity (N, 2), the state's velocity being the right-hand
-    side; returns it with the CG iterations of the step. With lagged-drag Coulomb walls and
-    wall_friction_sweeps = k > 1, the wall factors are re-evaluated from the solved slip and the
-    system solved again, up to k solves, stopping early once no factor moved by more than
-    wall_friction_tolerance (an undamped fixed-point iteration on the slip)."""
+    side; returns it with the CG iterations of the step. Two lagged factors may be re-evaluated
+    from the solved velocity and the system solved again:
+    - lagged-drag Coulomb walls with wall_friction_sweeps = k > 1: the wall factors, up to k solves,
+      stopping early once no factor moved by more than wall_friction_tolerance (an undamped
+      fixed-point iteration on the slip);
+    - the front/back drag (``front_back``, numerics.front_back_friction = "implicit_drag") with
+      front_back_sweeps = k > 1: D_i = rho0 b_i / |u_i| from the last solve, k solves in all
+      (iteratively reweighted least squares on the step's Coulomb functional)."""
     p = state.particles
-    sweeps = c.wall_friction_sweeps if (c.coulomb_walls and not c.wall_friction_split) else 1
+    wall_sweeps = c.wall_friction_sweeps if (c.coulomb_walls and not c.wall_friction_split) else 1
+    drag_sweeps = c.front_back_sweeps if front_back is not None else 1
+    drag = None if front_back is None else front_back.drag
     total_iterations = 0
-    for sweep in range(sweeps):
-        if sweep > 0:  # the wall factors from the slip the last solve gave, then solve again
-            updated = wall_stick(state, c, nl, is_fluid, solved)
-            change = float(np.abs(updated - stick).max())
-            stick = updated
-            if change <= c.wall_friction_tolerance:
+    for sweep in range(max(wall_sweeps, drag_sweeps)):
+        if sweep > 0:  # the lagged factors from the velocity the last solve gave, then solve again
+            walls_settled = True
+            if sweep < wall_sweeps:
+                updated = wall_stick(state, c, nl, is_fluid, solved)
+                walls_settled = float(np.abs(updated - stick).max()) <= c.wall_friction_tolerance
+                stick = updated
+            if sweep < drag_sweeps:
+                drag = front_back_drag(p, c, front_back.mech, front_back.dt, solved)
+            elif walls_settled:
                 break  # a fixed point of the slip: the last solve stands
             guess = solved
         solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
                                            stick, c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re,
                                            c.viscous_scale, dt / c.rho0, p.first_fluid, c.implicit_tolerance,
                                            c.implicit_max_iterations, c.pair_viscosity, c.period,
-                                           stress_geometry(p, c, nl, is_fluid, stick), c.coarse_cell)
+                                           stress_geometry(p, c, nl, is_fluid, stick), c.coarse_cell, drag)
         total_iterations += iterations
     return solved, total_iterations
 
@@ -372,8 +411,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     u* = u + dt (g + (div tau - (1 - alpha) grad p^n) / rho0), r* = r + dt u*, n*;
     3. p^{n+1} from n* (Eqs. 9, 19), ghosts from walls;
     4. corrector u' = -alpha dt grad p^{n+1} / rho0 at r*; u = u* + u', r = r* + dt u';
-    5. (wall_friction = "split_step") the Coulomb walls' friction, then (scenes with front/back walls)
-       theirs, each as a split step on the new velocity.
+    5. (wall_friction = "split_step") the Coulomb walls' friction, then (scenes with front/back walls,
+       front_back_friction = "split_step") theirs, each as a split step on the new velocity; with
+       front_back_friction = "implicit_drag" the front/back friction is a drag in step 2's solve.
     6. (particle_shifting = "fickian") the shift of the particle positions (``wcmps.shifting``).
 
     Accelerations divide by rho0, not rho_i = rho0 n_i/n0: in the bulk they differ by the ~1 %
@@ -415,6 +455,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         share = 1.0 if c.incremental_pressure else 1.0 - c.alpha
         force[start:] -= share * grad[start:]
         old_gradient = grad if c.incremental_pressure else None
+    front_back = None
+    if c.front_back_implicit and c.front_back_coefficient > 0:
+        front_back = FrontBackDrag(front_back_drag(p, c, mech, dt), mech, dt)
     before = p.position[start:].copy()
     velocity = p.velocity[start:]
     velocity += dt * (np.asarray(c.gravity) + force[start:] / c.rho0)
@@ -426,7 +469,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         previous = state.viscous_change
         if previous is not None and previous.shape == guess.shape:
             guess[start:] += previous[start:]
-        solved, iterations = implicit_viscous_solve(state, c, nl, is_fluid, stick, guess, dt)
+        solved, iterations = implicit_viscous_solve(state, c, nl, is_fluid, stick, guess, dt, front_back)
         state.viscous_change = solved - p.velocity
         velocity[:] = solved[start:]
         state.implicit_solves.add(iterations)
@@ -448,7 +491,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     if c.coulomb_walls and c.wall_friction_split:
         boundaries.coulomb_split_step(p.position, p.velocity, p.pressure, is_fluid, p.wall_frame, nl.offsets,
                                       nl.neighbours, c.re, c.wall_area_norm, c.rho0, dt, start, stop, c.period)
-    if c.front_back_coefficient > 0:
+    if c.front_back_coefficient > 0 and not c.front_back_implicit:
         boundaries.front_back_friction(p.position, p.velocity, mech, c.front_back_coefficient, dt, start, stop)
     if c.shifting_coefficient > 0:
         shifting.apply(p.position, p.velocity, p.number_density, p.kind, nl.offsets, nl.neighbours, c.re, c.n0,

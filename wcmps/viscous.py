@@ -249,7 +249,8 @@ def _empty_shape(neighbours_dtype) -> tuple:
 def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, stick, beta_max: float,
           offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
           max_iterations: int, pair_viscosity: str = "harmonic", period: float = 0.0,
-          stress: StressGeometry | None = None, coarse_cell: float = 0.0) -> tuple[np.ndarray, int]:
+          stress: StressGeometry | None = None, coarse_cell: float = 0.0,
+          drag: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by CG, preconditioned by Jacobi or (coarse_cell
     > 0) by Jacobi plus a coarse level.
 
@@ -264,6 +265,8 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
     coarse_cell: > 0 (m, Eq. 18 only): precondition with Jacobi plus the coarse level of
     ``wcmps.coarse_grid`` on cells of that side (numerics.viscous_preconditioner = "two_level");
     0: Jacobi alone.
+    drag: (N,) kg/(m^3 s) or None (Eq. 18 only): a drag D_i added to both diagonals,
+    A = I + factor (D - C + diag(drag)) (``wcmps.boundaries.front_back_drag``).
     """
     n = rhs.shape[0]
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
@@ -274,6 +277,8 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
         diagonal = np.zeros((n, 2))
         pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
                           start, n, pair_viscosity == "arithmetic", coefficient, diagonal, period)
+        if drag is not None:
+            diagonal[start:] += drag[start:, None]
         compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours,
                                                                                  start)
         laplacian = (compact_coefficient, diagonal, compact_offsets, compact_neighbours)
@@ -289,6 +294,8 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
         laplacian = (np.zeros(0), np.zeros((0, 2)), np.zeros(1, dtype=np.int64),
                      np.zeros(0, dtype=stress.neighbours.dtype))
         coarse = None  # the stress form couples the components: Jacobi
+        if drag is not None:
+            raise ValueError("a drag needs the Eq. 18 solve (numerics.viscous_form = \"laplacian\")")
     two_level = coarse is not None
     if not two_level:
         coarse = (np.zeros(0, dtype=np.int64), np.ones((2, 1, 1)), np.zeros((2, 1)))

@@ -68,11 +68,23 @@ def test_shipped_dam_break_scene_loads():
     (("block", 0, "x"), [0.0, 0.2], ["block[0].x", "leaves the container"]),
     (("block", 0, "y"), [0.1, 0.0], ["block[0].y", "increasing"]),
     (("surprise",), {}, ["[surprise]", "valid tables"]),
+    (("numerics", "front_back_friction"), "implicit_drag",
+     ["numerics.front_back_friction", "viscosity_treatment = \"implicit\"", "split_step"]),
+    (("numerics", "front_back_drag_cap"), 0.5, ["numerics.front_back_drag_cap", "[1, 1e+08]"]),
 ])
 def test_errors_name_the_key_and_range(path, value, words):
     message = error_of(with_changes(path, value))
     for word in words:
         assert word in message, message
+
+
+def test_implicit_front_back_drag_needs_the_eq18_solve():
+    """The drag sits on the diagonal of the implicit Eq. 18 solve: the stress form has none."""
+    raw = with_changes(("numerics", "front_back_friction"), "implicit_drag")
+    raw["numerics"].update(viscosity_treatment="implicit", viscous_form="stress")
+    assert "viscous_form = \"laplacian\"" in error_of(raw)
+    raw["numerics"]["viscous_form"] = "laplacian"
+    assert scene_module.from_dict(raw).numerics.front_back_friction == "implicit_drag"
 
 
 def test_output_interval_longer_than_run_is_refused():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from wcmps import neighbours, viscous
+from wcmps import boundaries, neighbours, viscous
 from wcmps.boundaries import COULOMB, FREE_SLIP, NO_SLIP
 from wcmps.kernel import lattice_constants
 from tests.helpers import lattice
@@ -111,3 +111,39 @@ def test_cg_matches_direct_solve(dt, condition):
         expected = np.linalg.solve(a, rhs[start:, component])
         assert np.allclose(u[start:, component], expected, rtol=0, atol=1e-8 * np.abs(expected).max())
     assert np.all(u[:start] == 0.0)
+
+
+def test_front_back_drag_sweeps_reach_the_block_momentum_balance():
+    """A near-rigid block (mu = 1e6 Pa s, no walls) moving at u~ = 10 mm/s, whose grains' front/back
+    friction b_i spreads from 0 to 2 b_mean with dt b_mean = u~ / 2. The viscous forces are
+    internal (c_ij = c_ji), so at the fixed point D_i = rho0 b_i / |u_i| of the reweighted solves
+    the block's momentum balance is mean(u) = u~ - dt b_mean (all grains still sliding) = 5 mm/s.
+    One solve, with D from the speed at the start (u~), under-brakes: u~ / (1 + dt b / u~), 6.67
+    mm/s; each further solve halves the excess (5.71, 5.33, 5.16 ...), ten reach 5.002 (tolerance
+    0.1 %)."""
+    position = lattice(14, 14, L0, jitter=0.1, seed=4)
+    n = position.shape[0]
+    is_fluid = np.ones(n, bool)
+    mu = np.full(n, 1e6)
+    nl = neighbours.build(position, RE * 1.05)
+    constants = lattice_constants(L0, RE)
+    scale = 8.0 / (constants.laplacian_lambda * constants.n0)
+    frame, stick = np.zeros((n, 5)), np.ones((n, 2))
+    rho0, dt, speed = 1000.0, 1e-4, 0.01
+    b = np.linspace(0.0, 2.0, n) * (0.5 * speed / dt)  # m/s^2; mean 0.5 u~ / dt
+    coefficient = 1.0 / rho0  # boundaries.front_back_drag's b = coefficient p: p = rho0 b
+    pressure = rho0 * b
+    rhs = np.zeros((n, 2))
+    rhs[:, 0] = speed
+    velocity = rhs.copy()
+    means = []
+    for _ in range(10):
+        drag = np.zeros(n)
+        boundaries.front_back_drag(velocity, pressure, coefficient, rho0, dt, 1e3, 0, n, drag)
+        velocity, _ = viscous.solve(rhs, velocity, position, mu, is_fluid, frame, stick, BETA_MAX, nl.offsets,
+                                    nl.neighbours, RE, scale, dt / rho0, 0, 1e-12, 20000, drag=drag)
+        means.append(float(velocity[:, 0].mean()))
+    expected = speed - dt * b.mean()
+    assert abs(means[0] / expected - 1.0) > 0.1  # one lagged solve is off by > 10 %
+    assert means[-1] == pytest.approx(expected, rel=1e-3)
+    assert np.all(velocity[:, 0] > 0.0) and np.abs(velocity[:, 1]).max() < 1e-9

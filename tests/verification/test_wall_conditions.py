@@ -102,7 +102,24 @@ def test_front_back_update_is_exact_coulomb():
     assert np.allclose(position[0], dt * (velocity[0] - np.array([0.3, 0.4])), rtol=1e-12)
 
 
-def test_front_back_friction_decelerates_a_block_and_stops_it():
+def test_front_back_drag_is_the_coulomb_force_over_the_lagged_speed():
+    """D_i = rho0 b_i / |u_i| (b = coefficient p_mech), the speed floored at dt b / K so that
+    dt D / rho0 never passes K; no drag without pressure (p_mech clipped at 0)."""
+    velocity = np.array([[0.3, 0.4], [1e-6, 0.0], [0.0, 0.0], [0.1, 0.0]])
+    pressure = np.array([100.0, 100.0, 100.0, -50.0])
+    coefficient, rho0, dt, cap = 1e-2, 1000.0, 1e-3, 100.0  # b = 1 m/s^2 where p = 100 Pa
+    drag = np.zeros(4)
+    boundaries.front_back_drag(velocity, pressure, coefficient, rho0, dt, cap, 0, 4, drag)
+    assert drag[0] == pytest.approx(rho0 * 1.0 / 0.5, rel=1e-12)  # moving: b / |u|
+    assert drag[1] * dt / rho0 == pytest.approx(cap, rel=1e-12)  # 1e-6 m/s < dt b / K = 1e-5: floored
+    assert drag[2] * dt / rho0 == pytest.approx(cap, rel=1e-12)  # at rest: the floor too
+    assert drag[3] == 0.0  # tension: no normal stress on the walls
+
+
+@pytest.mark.parametrize("scheme", [{"front_back_friction": "split_step"}, {"front_back_friction": "implicit_drag"},
+                                    {"front_back_friction": "implicit_drag", "front_back_sweeps": 3}],
+                         ids=["split_step", "implicit_drag", "implicit_drag_3_sweeps"])
+def test_front_back_friction_decelerates_a_block_and_stops_it(scheme):
     """A block set sliding at v0 = 0.2 m/s on a level free-slip bed between front and back walls
     T = 40 mm apart with friction angle 0.17 rad. The term is -(2 tan(delta) / T) p_mech u/|u|:
     its deceleration is a = 2 tan(delta) <p_mech> / (rho T), <p_mech> the block's mean smoothed
@@ -111,9 +128,10 @@ def test_front_back_friction_decelerates_a_block_and_stops_it():
     v0 / a (10 %: the 10 ms sampling against a stop time of about 0.45 s) and never moves
     backwards. For hydrostatic pressure a = tan(delta) g H / T = 0.84 m/s^2; the block's own
     pressure is lower (a free-standing viscous body), so is its deceleration: the ratio is in the
-    issue note (benchmarks/wall_friction.py)."""
+    issue note (benchmarks/wall_friction.py). Both schemes: the split step after the step, and
+    the drag in the implicit solve (whose grains, moving together, must lose the same impulse)."""
     depth = 0.04
-    t, u, mech = decelerate(depth)
+    t, u, mech = decelerate(depth, numerics=scheme)
     assert u.min() >= -1e-4  # never backwards (noise of the pressure field aside)
     moving = u > 0.02
     predicted = predicted_deceleration(mech, depth)
