@@ -93,6 +93,8 @@ def _coulomb(angle: float) -> dict[str, Any]:
 
 WALL_FRICTION = 0.17  # rad, Table 1: grain-wall and grain-bed friction angle
 SILO_DEPTH = 0.04  # m, the experiment's (and the DEM reference's) distance between front and back walls
+INTERNAL_FRICTION = 0.35  # rad, Table 1: the material's internal friction angle phi
+JAKY_RATIO = 1.0 - math.sin(INTERNAL_FRICTION)  # K0 = 1 - sin(phi) = 0.657 (Jaky 1944)
 
 # The walls study: the paper's no-slip 2-D slice, then the physics the scene states added one
 # term at a time (Coulomb side walls and bed; then the front and back walls 40 mm apart), and
@@ -108,6 +110,13 @@ WALL_VARIANTS = {
     "coulomb_depth_implicit": {"geometry.wall_conditions": {"all": _coulomb(WALL_FRICTION)},
                                "geometry.front_back_walls": {"depth": SILO_DEPTH, "friction_angle": WALL_FRICTION},
                                "numerics.front_back_friction": "implicit_drag", "numerics.front_back_sweeps": 3},
+    # the scene's walls with the front/back normal stress K p instead of p, K = 1 - sin(phi) with
+    # Table 1's phi = 0.35 rad: Jaky's earth pressure at rest (Jaky 1944), the stress ratio
+    # granular fills at rest are usually given, a stated closure for the rest state (the
+    # continuum's own stress gives K = 1, since its resting zones relax to isotropic)
+    "coulomb_depth_jaky": {"geometry.wall_conditions": {"all": _coulomb(WALL_FRICTION)},
+                           "geometry.front_back_walls": {"depth": SILO_DEPTH, "friction_angle": WALL_FRICTION,
+                                                         "normal_stress_ratio": JAKY_RATIO}},
 }
 
 

@@ -353,13 +353,14 @@ def _stick(drag, speed, weight_sum, friction_sum, normal_force):
 @njit(parallel=True, cache=True)
 def front_back_friction(position, velocity, mech_pressure, coefficient, dt, start, stop):
     """Coulomb friction of the front and back walls of a quasi-2-D cell of depth T, averaged over
-    the depth: a force per volume -(2 tan(delta) sigma_n / T) u / |u| with sigma_n = p_mech (the
+    the depth: a force per volume -(2 tan(delta) sigma_n / T) u / |u| with sigma_n = K p_mech (the
     continuum's stress is isotropic but for its in-plane deviatoric part, so the out-of-plane
-    normal stress on the front and back walls is the pressure; Eq. 16 smoothing, clipped at 0).
+    normal stress on the front and back walls is the pressure, K = 1, the default; Eq. 16
+    smoothing, clipped at 0; geometry.front_back_walls.normal_stress_ratio states another K).
 
     Applied as a split step at the end of the time step, to the velocity that all other forces
     (gravity, viscosity, pressure) have made: |u| <- max(0, |u| - dt b_i), b_i = coefficient
-    p_mech,i, coefficient = 2 tan(delta) / (rho0 T) (m^2/kg). This is the exact Coulomb update:
+    p_mech,i, coefficient = 2 tan(delta) K / (rho0 T) (m^2/kg). This is the exact Coulomb update:
     it stops a particle whose speed the friction can take away within the step and never
     reverses one. (The form u / (1 + dt b / |u|) leaves a creep speed of about dt a^2 / (b - a)
     under a driving acceleration a < b.) The position moves with the velocity change, as in

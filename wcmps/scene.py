@@ -72,6 +72,10 @@ FRONT_BACK_SCHEMA = {
                  doc="distance T between the front and back walls of the quasi-2-D cell"),
     "friction_angle": Key("float", low=0.0, high=1.5, unit="rad",
                           doc="friction angle of the material on the front and back walls"),
+    "normal_stress_ratio": Key("float", default=1.0, low=0.0, low_open=True, high=3.0,
+                               doc="K: the normal stress on the front and back walls is K p_mech (Janssen's "
+                                   "ratio for the out-of-plane direction; 1 = the pressure, the out-of-plane "
+                                   "stress of the continuum's own isotropic-plus-in-plane stress)"),
 }
 
 SETTLING_SCHEMA = {
@@ -224,10 +228,12 @@ class WallCondition:
 
 @dataclass(frozen=True)
 class FrontBackWalls:
-    """The front and back walls of a quasi-2-D cell: ``depth`` T apart (m), friction angle (rad)."""
+    """The front and back walls of a quasi-2-D cell: ``depth`` T apart (m), friction angle (rad),
+    and K, their normal stress over p_mech (dimensionless)."""
 
     depth: float
     friction_angle: float
+    normal_stress_ratio: float = 1.0
 
 
 NO_SLIP = WallCondition("no_slip")

@@ -60,7 +60,7 @@ class Constants:
     viscosity_cap: float  # the largest viscosity the rheology can give (Pa s): mu_max or mu
     coulomb_walls: bool  # some solid wall has the coulomb condition (boundaries.coulomb_stick runs)
     wall_area_norm: float  # 1 / (l0 Z), 1/m: wall length per volume of a particle's boundary weights
-    front_back_coefficient: float  # 2 tan(delta) / (rho0 T), m^2/kg; 0 = plain 2-D, no front/back friction
+    front_back_coefficient: float  # 2 tan(delta) K / (rho0 T), m^2/kg; 0 = plain 2-D, no front/back friction
     incremental_pressure: bool = False  # numerics.pressure_splitting = "incremental"
     deviatoric_strain_rate: bool = False  # numerics.strain_rate_invariant = "deviatoric"
     pair_viscosity: str = "harmonic"  # numerics.pair_viscosity
@@ -127,11 +127,12 @@ def _has_coulomb_walls(scene: Scene) -> bool:
 
 
 def _front_back_coefficient(scene: Scene) -> float:
-    """2 tan(delta) / (rho0 T) of ``boundaries.front_back_friction`` (m^2/kg), 0 without front/back walls."""
+    """2 tan(delta) K / (rho0 T) of ``boundaries.front_back_friction`` (m^2/kg), 0 without front/back
+    walls; K = geometry.front_back_walls.normal_stress_ratio (sigma_n = K p_mech)."""
     walls = scene.geometry.front_back
     if walls is None:
         return 0.0
-    return 2.0 * math.tan(walls.friction_angle) / (scene.material.density * walls.depth)
+    return 2.0 * math.tan(walls.friction_angle) * walls.normal_stress_ratio / (scene.material.density * walls.depth)
 
 
 @dataclass

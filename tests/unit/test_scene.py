@@ -1,5 +1,7 @@
 """Scene checking: every key typed and ranged, one-line errors naming the key."""
 
+import math
+
 import pytest
 
 from wcmps import scene as scene_module
@@ -131,6 +133,19 @@ def test_a_sides_own_condition_overrides_all():
     assert geometry.front_back == scene_module.FrontBackWalls(depth=0.04, friction_angle=0.2)
 
 
+def test_the_front_back_normal_stress_ratio_scales_their_friction():
+    """sigma_n = K p_mech: the friction coefficient 2 tan(delta) K / (rho0 T) is linear in K,
+    and K = 1 (the pressure) unless the scene states another."""
+    from wcmps.solver import Constants
+    raw = with_changes(("geometry", "front_back_walls"), {"depth": 0.04, "friction_angle": 0.17})
+    plain = Constants.from_scene(scene_module.from_dict(raw))
+    raw["geometry"]["front_back_walls"]["normal_stress_ratio"] = 0.5
+    halved = Constants.from_scene(scene_module.from_dict(raw))
+    density = BASE["material"]["density"]
+    assert plain.front_back_coefficient == pytest.approx(2 * math.tan(0.17) / (density * 0.04), rel=1e-12)
+    assert halved.front_back_coefficient == pytest.approx(0.5 * plain.front_back_coefficient, rel=1e-12)
+
+
 @pytest.mark.parametrize("conditions, front_back, words", [
     ({"top": "no_slip"}, None, "geometry.wall_conditions.top is not a solid wall"),
     ({"all": "sticky"}, None, "geometry.wall_conditions.all.condition = 'sticky' must be one of"),
@@ -141,6 +156,8 @@ def test_a_sides_own_condition_overrides_all():
     ({}, {"depth": 0.0, "friction_angle": 0.17}, "geometry.front_back_walls.depth = 0.0 is out of range"),
     ({}, {"depth": 0.04}, "geometry.front_back_walls.friction_angle is missing"),
     ({}, {"depth": 0.04, "friction_angle": 0.17, "gap": 1}, "geometry.front_back_walls.gap is not a known key"),
+    ({}, {"depth": 0.04, "friction_angle": 0.17, "normal_stress_ratio": 0.0},
+     "geometry.front_back_walls.normal_stress_ratio = 0.0 is out of range"),
 ])
 def test_bad_walls_are_one_line_naming_the_key(conditions, front_back, words):
     raw = with_changes(("geometry", "wall_conditions"), conditions)
