@@ -159,14 +159,14 @@ NUMERICS_SCHEMA = {
                              "exact Coulomb update of the tangential velocity (as the front/back walls)"),
     "front_back_friction": Key("str", default="split_step", choices=("split_step", "implicit_drag"),
                                doc="front/back walls (geometry.front_back_walls): split_step = after the step, "
-                                   "each grain loses dt b of its speed (b = 2 tan(delta) p / (rho0 T)), clipped at "
+                                   "each grain loses dt b of its speed (b = 2 tan(delta) K p / (rho0 T)), clipped at "
                                    "rest; implicit_drag = the same Coulomb force as a drag b / |u| in the implicit "
                                    "viscous solve, |u| lagged from the start of the step (needs viscosity_treatment "
                                    "= \"implicit\" and viscous_form = \"laplacian\"; wcmps.boundaries.front_back_drag)"),
     "front_back_drag_cap": Key("float", default=1.0e3, low=1.0, high=1.0e8,
-                               doc="front_back_friction = \"implicit_drag\": K, the largest dt b / |u| (the drag's "
+                               doc="front_back_friction = \"implicit_drag\": K_d, the largest dt b / |u| (the drag's "
                                    "share of the solve's diagonal over the mass term); a held grain creeps at "
-                                   "most a dt / K under a driving acceleration a (dimensionless)"),
+                                   "most a dt / K_d under a driving acceleration a (dimensionless)"),
     "front_back_sweeps": Key("int", default=1, low=1, high=20,
                              doc="front_back_friction = \"implicit_drag\": implicit viscous solves per step; "
                                  "k > 1 re-evaluates the drag from the solved speed and solves again, k - 1 times "
@@ -613,11 +613,11 @@ def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, .
         fill_height = max(b.y[1] for b in blocks) - min(b.y[0] for b in blocks)
         sound_speed = values["sound_speed_factor"] * math.sqrt(2.0 * gravity * fill_height)
     values = dict(values, sound_speed=float(sound_speed))
-    _check_front_back_drag(values, geometry)
+    _check_front_back_drag(values)
     return Numerics(**values)
 
 
-def _check_front_back_drag(values: dict[str, Any], geometry: Geometry) -> None:
+def _check_front_back_drag(values: dict[str, Any]) -> None:
     """numerics.front_back_friction = "implicit_drag" puts the drag on the diagonal of the implicit
     Eq. 18 solve, so it needs that solve (an explicit or stress-form viscous step has no place
     for it)."""

@@ -75,7 +75,7 @@ class Constants:
     stress_form: bool = False  # numerics.viscous_form = "stress" (wcmps.stress_divergence); False = Eq. 18
     hourglass_coefficient: float = 1.0  # numerics.hourglass_coefficient, kappa of Eq. SD3
     front_back_implicit: bool = False  # numerics.front_back_friction = "implicit_drag"
-    front_back_drag_cap: float = 1.0e3  # numerics.front_back_drag_cap, K of boundaries.front_back_drag
+    front_back_drag_cap: float = 1.0e3  # numerics.front_back_drag_cap, K_d of boundaries.front_back_drag
     front_back_sweeps: int = 1  # numerics.front_back_sweeps
 
     @staticmethod
