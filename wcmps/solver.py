@@ -345,12 +345,10 @@ def stress_geometry(p: Particles, c: Constants, nl: neighbours.NeighbourList, is
 
 
 def front_back_drag(p: Particles, c: Constants, mech: np.ndarray, dt: float,
-                    velocity: np.ndarray | None = None) -> np.ndarray | None:
+                    velocity: np.ndarray | None = None) -> np.ndarray:
     """The drag D_i (N,) kg/(m^3 s) of the front/back walls in the implicit solve
     (``boundaries.front_back_drag``), from ``velocity`` (N, 2; default: the particles' velocity
-    at the start of the step); None without front/back walls."""
-    if c.front_back_coefficient <= 0:
-        return None
+    at the start of the step)."""
     drag = np.zeros(p.count)
     boundaries.front_back_drag(p.velocity if velocity is None else velocity, mech, c.front_back_coefficient,
                                c.rho0, dt, c.front_back_drag_cap, p.first_fluid, p.count, drag)
@@ -360,11 +358,10 @@ def front_back_drag(p: Particles, c: Constants, mech: np.ndarray, dt: float,
 @dataclass
 class FrontBackDrag:
     """What the implicit solve needs to re-evaluate the front/back drag from a solved velocity:
-    the drag of the first solve (N,), p_mech (N,) Pa and dt (s)."""
+    the drag of the first solve (N,) and p_mech (N,) Pa."""
 
     drag: np.ndarray
     mech: np.ndarray
-    dt: float
 
 
 def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray,
@@ -392,7 +389,7 @@ def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourL
                 walls_settled = float(np.abs(updated - stick).max()) <= c.wall_friction_tolerance
                 stick = updated
             if sweep < drag_sweeps:
-                drag = front_back_drag(p, c, front_back.mech, front_back.dt, solved)
+                drag = front_back_drag(p, c, front_back.mech, dt, solved)
             elif walls_settled:
                 break  # a fixed point of the slip: the last solve stands
             guess = solved
@@ -458,7 +455,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         old_gradient = grad if c.incremental_pressure else None
     front_back = None
     if c.front_back_implicit and c.front_back_coefficient > 0:
-        front_back = FrontBackDrag(front_back_drag(p, c, mech, dt), mech, dt)
+        front_back = FrontBackDrag(front_back_drag(p, c, mech, dt), mech)
     before = p.position[start:].copy()
     velocity = p.velocity[start:]
     velocity += dt * (np.asarray(c.gravity) + force[start:] / c.rho0)
