@@ -246,11 +246,37 @@ def _empty_shape(neighbours_dtype) -> tuple:
             np.zeros(0), np.zeros((0, 3)), np.zeros((0, 2, 2)))
 
 
+@dataclass
+class Assembled:
+    """Eq. 18's operator without the drag: the pair coefficients c_ij (P,) on the compact CSR list
+    (offsets (N+1,), neighbours (P,); ``wcmps.neighbours.compact_pairs``) and the diagonal D (N, 2)
+    of the viscous part, kg/(m^3 s)."""
+
+    coefficient: np.ndarray
+    diagonal: np.ndarray
+    offsets: np.ndarray
+    neighbours: np.ndarray
+
+
+def assemble(position, viscosity, is_fluid, wall_frame, stick, beta_max: float, offsets, neighbours, re: float,
+             scale: float, start: int, pair_viscosity: str = "harmonic", period: float = 0.0) -> Assembled:
+    """The pair coefficients and diagonal of Eq. 18 for rows [start, N) (arguments as ``solve``).
+    They depend on the positions, viscosities and wall factors only, so the re-solves of one step
+    that change only the front/back drag share them."""
+    n = position.shape[0]
+    coefficient = np.zeros(neighbours.shape[0])
+    diagonal = np.zeros((n, 2))
+    pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
+                      start, n, pair_viscosity == "arithmetic", coefficient, diagonal, period)
+    compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours, start)
+    return Assembled(compact_coefficient, diagonal, compact_offsets, compact_neighbours)
+
+
 def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, stick, beta_max: float,
           offsets, neighbours, re: float, scale: float, factor: float, start: int, tolerance: float,
           max_iterations: int, pair_viscosity: str = "harmonic", period: float = 0.0,
           stress: StressGeometry | None = None, coarse_cell: float = 0.0,
-          drag: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+          drag: np.ndarray | None = None, assembled: Assembled | None = None) -> tuple[np.ndarray, int]:
     """Solve A u = rhs for the fluid rows [start, N) by CG, preconditioned by Jacobi or (coarse_cell
     > 0) by Jacobi plus a coarse level.
 
@@ -267,20 +293,23 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
     0: Jacobi alone.
     drag: (N,) kg/(m^3 s) or None (Eq. 18 only): a drag D_i added to both diagonals,
     A = I + factor (D - C + diag(drag)) (``wcmps.boundaries.front_back_drag``).
+    assembled: Eq. 18's pair coefficients from ``assemble`` with the same positions, viscosities
+    and wall factors (a re-solve with only a new drag reuses them; position ... scale are then
+    not read again).
     """
     n = rhs.shape[0]
     u = np.ascontiguousarray(guess, dtype=np.float64).copy()
     u[:start] = 0.0
     mu = np.ascontiguousarray(viscosity, dtype=np.float64)
     if stress is None:
-        coefficient = np.zeros(neighbours.shape[0])
-        diagonal = np.zeros((n, 2))
-        pair_coefficients(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re, scale,
-                          start, n, pair_viscosity == "arithmetic", coefficient, diagonal, period)
+        if assembled is None:
+            assembled = assemble(position, viscosity, is_fluid, wall_frame, stick, beta_max, offsets, neighbours, re,
+                                 scale, start, pair_viscosity, period)
+        compact_coefficient, compact_offsets, compact_neighbours = (assembled.coefficient, assembled.offsets,
+                                                                    assembled.neighbours)
+        diagonal = assembled.diagonal.copy()
         if drag is not None:
             diagonal[start:] += drag[start:, None]
-        compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours,
-                                                                                 start)
         laplacian = (compact_coefficient, diagonal, compact_offsets, compact_neighbours)
         shape, preconditioner = _empty_shape(compact_neighbours.dtype), diagonal
         coarse = None

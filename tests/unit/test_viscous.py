@@ -147,3 +147,28 @@ def test_front_back_drag_sweeps_reach_the_block_momentum_balance():
     assert abs(means[0] / expected - 1.0) > 0.1  # one lagged solve is off by > 10 %
     assert means[-1] == pytest.approx(expected, rel=1e-3)
     assert np.all(velocity[:, 0] > 0.0) and np.abs(velocity[:, 1]).max() < 1e-9
+
+
+def test_a_re_solve_with_the_assembled_operator_is_the_fresh_solve():
+    """The re-solves of one step change only the front/back drag, so they reuse Eq. 18's pair
+    coefficients (``viscous.assemble``): the answer must be the fresh solve's, bit for bit."""
+    position, is_fluid, mu, nl, scale, frame = system()
+    frame, stick = with_condition(frame, is_fluid, "coulomb")
+    start = int((~is_fluid).sum())
+    rng = np.random.default_rng(11)
+    rhs = np.zeros((position.shape[0], 2))
+    rhs[start:] = rng.normal(size=(position.shape[0] - start, 2))
+    drag = np.zeros(position.shape[0])
+    drag[start:] = rng.uniform(0.0, 5e3, size=position.shape[0] - start)
+    factor = 1e-4 / 950.0
+    assembled = viscous.assemble(position, mu, is_fluid, frame, stick, BETA_MAX, nl.offsets, nl.neighbours, RE,
+                                 scale, start)
+    before = assembled.diagonal.copy()
+    for with_drag in (None, drag):
+        fresh, fresh_iterations = viscous.solve(rhs, rhs, position, mu, is_fluid, frame, stick, BETA_MAX, nl.offsets,
+                                                nl.neighbours, RE, scale, factor, start, 1e-10, 2000, drag=with_drag)
+        reused, reused_iterations = viscous.solve(rhs, rhs, position, mu, is_fluid, frame, stick, BETA_MAX,
+                                                  nl.offsets, nl.neighbours, RE, scale, factor, start, 1e-10, 2000,
+                                                  drag=with_drag, assembled=assembled)
+        assert np.array_equal(fresh, reused) and fresh_iterations == reused_iterations
+    assert np.array_equal(assembled.diagonal, before)  # the drag went onto a copy
