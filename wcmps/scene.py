@@ -172,6 +172,10 @@ NUMERICS_SCHEMA = {
                                  "k > 1 re-evaluates the drag from the solved speed and solves again, k - 1 times "
                                  "(iteratively reweighted least squares: each solve lowers the step's convex "
                                  "Coulomb functional, whose minimum is the backward-Euler Coulomb step)"),
+    "front_back_sweep_tolerance": Key("float", default=1e-6, low=1e-12, high=0.5,
+                                      doc="front_back_sweeps = k > 1: the relative residual at which the first "
+                                          "k - 1 solves stop (they only set the next drag); the last stops at "
+                                          "implicit_tolerance"),
     "wall_friction_sweeps": Key("int", default=1, low=1, high=20,
                                 doc="implicit viscous solves per step where a wall is coulomb: 1 = the wall factors lagged from "
                                     "the start of the step; k > 1 re-evaluates them from the solved velocity and "
@@ -306,6 +310,7 @@ class Numerics:
     front_back_friction: str = "split_step"
     front_back_drag_cap: float = 1.0e3
     front_back_sweeps: int = 1
+    front_back_sweep_tolerance: float = 1e-6
 
     @property
     def re(self) -> float:

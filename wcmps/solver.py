@@ -77,6 +77,7 @@ class Constants:
     front_back_implicit: bool = False  # numerics.front_back_friction = "implicit_drag"
     front_back_drag_cap: float = 1.0e3  # numerics.front_back_drag_cap, K_d of boundaries.front_back_drag
     front_back_sweeps: int = 1  # numerics.front_back_sweeps
+    front_back_sweep_tolerance: float = 1e-6  # numerics.front_back_sweep_tolerance
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -113,6 +114,7 @@ class Constants:
             stress_form=num.viscous_form == "stress", hourglass_coefficient=num.hourglass_coefficient,
             front_back_implicit=num.front_back_friction == "implicit_drag",
             front_back_drag_cap=num.front_back_drag_cap, front_back_sweeps=num.front_back_sweeps,
+            front_back_sweep_tolerance=num.front_back_sweep_tolerance,
         )
 
     @property
@@ -380,6 +382,7 @@ def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourL
     wall_sweeps = c.wall_friction_sweeps if (c.coulomb_walls and not c.wall_friction_split) else 1
     drag_sweeps = c.front_back_sweeps if front_back is not None else 1
     drag = None if front_back is None else front_back.drag
+    assembled = None  # Eq. 18's pair coefficients, kept while the wall factors stay the same
     total_iterations = 0
     for sweep in range(max(wall_sweeps, drag_sweeps)):
         if sweep > 0:  # the lagged factors from the velocity the last solve gave, then solve again
@@ -388,16 +391,24 @@ def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourL
                 updated = wall_stick(state, c, nl, is_fluid, solved)
                 walls_settled = float(np.abs(updated - stick).max()) <= c.wall_friction_tolerance
                 stick = updated
+                assembled = None
             if sweep < drag_sweeps:
                 drag = front_back_drag(p, c, front_back.mech, dt, solved)
             elif walls_settled:
                 break  # a fixed point of the slip: the last solve stands
             guess = solved
+        stress = stress_geometry(p, c, nl, is_fluid, stick)
+        if stress is None and assembled is None:
+            assembled = viscous.assemble(p.position, p.viscosity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
+                                         nl.offsets, nl.neighbours, c.re, c.viscous_scale, p.first_fluid,
+                                         c.pair_viscosity, c.period)
+        # a solve that only sets the next drag may stop early; the last meets implicit_tolerance
+        tolerance = c.front_back_sweep_tolerance if sweep < drag_sweeps - 1 else c.implicit_tolerance
         solved, iterations = viscous.solve(p.velocity, guess, p.position, p.viscosity, is_fluid, p.wall_frame,
                                            stick, c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re,
-                                           c.viscous_scale, dt / c.rho0, p.first_fluid, c.implicit_tolerance,
+                                           c.viscous_scale, dt / c.rho0, p.first_fluid, tolerance,
                                            c.implicit_max_iterations, c.pair_viscosity, c.period,
-                                           stress_geometry(p, c, nl, is_fluid, stick), c.coarse_cell, drag)
+                                           stress, c.coarse_cell, drag, assembled)
         total_iterations += iterations
     return solved, total_iterations
 

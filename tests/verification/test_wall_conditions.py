@@ -117,8 +117,10 @@ def test_front_back_drag_is_the_coulomb_force_over_the_lagged_speed():
 
 
 @pytest.mark.parametrize("scheme", [{"front_back_friction": "split_step"}, {"front_back_friction": "implicit_drag"},
-                                    {"front_back_friction": "implicit_drag", "front_back_sweeps": 3}],
-                         ids=["split_step", "implicit_drag", "implicit_drag_3_sweeps"])
+                                    {"front_back_friction": "implicit_drag", "front_back_sweeps": 3},
+                                    {"front_back_friction": "implicit_drag", "front_back_sweeps": 3,
+                                     "front_back_sweep_tolerance": 1e-3}],
+                         ids=["split_step", "implicit_drag", "implicit_drag_3_sweeps", "implicit_drag_3_loose_sweeps"])
 def test_front_back_friction_decelerates_a_block_and_stops_it(scheme):
     """A block set sliding at v0 = 0.2 m/s on a level free-slip bed between front and back walls
     T = 40 mm apart with friction angle 0.17 rad. The term is -(2 tan(delta) / T) p_mech u/|u|:
@@ -129,7 +131,9 @@ def test_front_back_friction_decelerates_a_block_and_stops_it(scheme):
     backwards. For hydrostatic pressure a = tan(delta) g H / T = 0.84 m/s^2; the block's own
     pressure is lower (a free-standing viscous body), so is its deceleration: the ratio is in the
     issue note (benchmarks/wall_friction.py). Both schemes: the split step after the step, and
-    the drag in the implicit solve (whose grains, moving together, must lose the same impulse)."""
+    the drag in the implicit solve (whose grains, moving together, must lose the same impulse),
+    also with its first two of three solves stopped at a relative residual of 1e-3: they only set
+    the next drag, and the last solve still meets implicit_tolerance."""
     depth = 0.04
     t, u, mech = decelerate(depth, numerics=scheme)
     assert u.min() >= -1e-4  # never backwards (noise of the pressure field aside)
