@@ -163,6 +163,13 @@ OPERATOR_VARIANTS = {
 }
 
 
+# The viscosity-cap study (issue 13): material.mu_max, the regularisation of the rigid branch
+# (Eq. 13), a numerical parameter and not a property of the grains. It sets the stiffness of
+# the implicit solve (CG iterations grow with it), so it is a cost knob only as far as the
+# answer does not move with it: the study measures both. 1e4 Pa s is the scene's.
+VISCOSITY_CAP_VARIANTS = {f"{cap:.0e}": {"material.mu_max": cap} for cap in (1e2, 1e3, 1e4, 1e5)}
+
+
 STUDIES = {
     # 5, 2.5 and 1.25 mm fit the 150 mm silo and its 40 mm orifice exactly (whole lattice
     # columns, symmetric about the axis); the default 2 mm cuts it as 38 mm (run.json says so).
@@ -177,6 +184,8 @@ STUDIES = {
     "operators": Study("operators", tuple(OPERATOR_VARIANTS), "particle operators", OPERATOR_VARIANTS),
     # one case per stored DEM reference (``stored_references``), each at its reference's depth:
     # its values are found at run time, so ``run_depth_study`` builds the cases, not study_cases
+    "viscosity_cap": Study("mu_max", tuple(VISCOSITY_CAP_VARIANTS), "viscosity cap mu_max (Pa s)",
+                           VISCOSITY_CAP_VARIANTS),
     "depth": Study("depth", (), "front/back wall distance T (m), one case per stored DEM reference"),
 }
 

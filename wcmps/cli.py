@@ -286,13 +286,15 @@ def build_parser() -> argparse.ArgumentParser:
                "                 shifted (Fickian particle shifting, A = 0.5), corrected_shifted,\n"
                "                 stress (the divergence of each particle's own stress), stress_shifted,\n"
                "                 corrected_pressure (the pressure gradient renormalised by the moment matrix)\n"
+               "  viscosity_cap  material.mu_max = 1e+02, 1e+03, 1e+04 (the scene's), 1e+05 Pa s: the rigid\n"
+               "                 branch's regularisation, whose stiffness sets the implicit solve's iterations\n"
                "  depth          one case per stored DEM reference (validation/cases/silo/reference*), the\n"
                "                 scene's front/back walls at that reference's depth; OUT/<reference>/ each,\n"
                "                 and OUT/depth_summary.md: the DEM's and the model's change of rate with depth\n"
                "output: OUT/cases/<case>/ (run + observables/), OUT/report/ (report.md, report.html, PNG,\n"
                "metrics.csv, cases.csv, data/); the report folder exists only when complete.")
     campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "preconditioner",
-                                              "walls", "rheology", "operators", "depth"],
+                                              "walls", "rheology", "operators", "viscosity_cap", "depth"],
                           default=None,
                           help="speed-accuracy study (default: the single default case)")
     campaign.add_argument("--values", nargs="+", default=None, metavar="V",

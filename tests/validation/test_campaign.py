@@ -452,6 +452,21 @@ def test_an_operators_variant_changes_only_the_particle_operators():
     assert (both.numerics.strain_rate_operator, both.numerics.particle_shifting) == ("corrected", "fickian")
 
 
+def test_a_viscosity_cap_variant_changes_only_mu_max():
+    """The viscosity-cap study sets material.mu_max and nothing else; 1e4 Pa s is the scene's."""
+    base = campaign._load_scene(campaign.study_cases(None)[0])
+    cases = campaign.study_cases("viscosity_cap")
+    assert [c.name for c in cases] == ["mu_max_1e+02", "mu_max_1e+03", "mu_max_1e+04", "mu_max_1e+05"]
+    caps = []
+    for variant in (campaign._load_scene(case) for case in cases):
+        assert variant.geometry == base.geometry and variant.numerics == base.numerics
+        assert {k: v for k, v in variant.material.parameters.items() if k != "mu_max"} == \
+            {k: v for k, v in base.material.parameters.items() if k != "mu_max"}
+        caps.append(variant.material.parameters["mu_max"])
+    assert caps == [1e2, 1e3, 1e4, 1e5]
+    assert base.material.parameters["mu_max"] == 1e4
+
+
 def test_load_campaign_gives_the_reports_numbers_as_dataframes(local_campaign, tmp_path):
     from validation.tables import load_campaign
 
