@@ -182,10 +182,10 @@ STUDIES = {
     "walls": Study("walls", tuple(WALL_VARIANTS), "wall model", WALL_VARIANTS),
     "rheology": Study("rheology", tuple(RHEOLOGY_VARIANTS), "granular law", RHEOLOGY_VARIANTS),
     "operators": Study("operators", tuple(OPERATOR_VARIANTS), "particle operators", OPERATOR_VARIANTS),
-    # one case per stored DEM reference (``stored_references``), each at its reference's depth:
-    # its values are found at run time, so ``run_depth_study`` builds the cases, not study_cases
     "viscosity_cap": Study("mu_max", tuple(VISCOSITY_CAP_VARIANTS), "viscosity cap mu_max (Pa s)",
                            VISCOSITY_CAP_VARIANTS),
+    # one case per stored DEM reference (``stored_references``), each at its reference's depth:
+    # its values are found at run time, so ``run_depth_study`` builds the cases, not study_cases
     "depth": Study("depth", (), "front/back wall distance T (m), one case per stored DEM reference"),
 }
 
