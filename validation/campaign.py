@@ -105,11 +105,12 @@ WALL_VARIANTS = {
     "coulomb_depth": {"geometry.wall_conditions": {"all": _coulomb(WALL_FRICTION)},
                       "geometry.front_back_walls": {"depth": SILO_DEPTH, "friction_angle": WALL_FRICTION}},
     "free_slip": {"geometry.wall_conditions": {"all": "free_slip"}, "geometry.front_back_walls": None},
-    # the scene's walls with the front/back friction as a drag in the implicit solve instead of
-    # a split step after it (numerics.front_back_friction; 3 reweighted solves per step)
-    "coulomb_depth_implicit": {"geometry.wall_conditions": {"all": _coulomb(WALL_FRICTION)},
-                               "geometry.front_back_walls": {"depth": SILO_DEPTH, "friction_angle": WALL_FRICTION},
-                               "numerics.front_back_friction": "implicit_drag", "numerics.front_back_sweeps": 3},
+    # the scene's walls with the front/back friction as a split step after the implicit solve
+    # instead of the scene's drag in it (numerics.front_back_friction; the scheme to session 11,
+    # which had the Jacobi preconditioner too: this variant keeps the scene's)
+    "coulomb_depth_split": {"geometry.wall_conditions": {"all": _coulomb(WALL_FRICTION)},
+                            "geometry.front_back_walls": {"depth": SILO_DEPTH, "friction_angle": WALL_FRICTION},
+                            "numerics.front_back_friction": "split_step"},
     # the scene's walls with the front/back normal stress K p instead of p, K = 1 - sin(phi) with
     # Table 1's phi = 0.35 rad: Jaky's earth pressure at rest (Jaky 1944), the stress ratio
     # granular fills at rest are usually given, a stated closure for the rest state (the
@@ -157,8 +158,10 @@ OPERATOR_VARIANTS = {
     "corrected": {"numerics.strain_rate_operator": "corrected"},
     "shifted": dict(SHIFTING),
     "corrected_shifted": {"numerics.strain_rate_operator": "corrected", **SHIFTING},
-    "stress": {"numerics.viscous_form": "stress"},
-    "stress_shifted": {"numerics.viscous_form": "stress", **SHIFTING},
+    # the stress form has no drag term (its CG couples the components), so its variants take
+    # the front/back friction as the split step
+    "stress": {"numerics.viscous_form": "stress", "numerics.front_back_friction": "split_step"},
+    "stress_shifted": {"numerics.viscous_form": "stress", "numerics.front_back_friction": "split_step", **SHIFTING},
     "corrected_pressure": {"numerics.pressure_gradient_operator": "corrected"},
 }
 

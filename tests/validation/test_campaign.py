@@ -295,7 +295,7 @@ def test_study_cases():
     assert [c.overrides["re_over_l0"] for c in campaign.study_cases("kernel_radius", "s")] == [2.1, 3.1, 4.0]
     walls = campaign.study_cases("walls", "s")
     assert [c.name for c in walls] == ["walls_no_slip", "walls_coulomb", "walls_coulomb_depth", "walls_free_slip",
-                                       "walls_coulomb_depth_implicit", "walls_coulomb_depth_jaky"]
+                                       "walls_coulomb_depth_split", "walls_coulomb_depth_jaky"]
     assert all(c.overrides == {} for c in walls)
     assert dict(walls[2].changes)["geometry.front_back_walls"] == {"depth": 0.04, "friction_angle": 0.17}
     assert dict(walls[0].changes) == {"geometry.wall_conditions": {"all": "no_slip"}, "geometry.front_back_walls": None}
@@ -400,15 +400,17 @@ def test_study_values_replace_the_study_settings():
 
 def test_a_walls_variant_reaches_the_scene_that_runs():
     """The walls study changes tables outside [numerics]: the scene a case runs has them."""
-    no_slip, coulomb, coulomb_depth, free_slip, implicit, jaky = (campaign._load_scene(case)
-                                                                  for case in campaign.study_cases("walls"))
+    no_slip, coulomb, coulomb_depth, free_slip, split, jaky = (campaign._load_scene(case)
+                                                               for case in campaign.study_cases("walls"))
     assert no_slip.geometry.front_back is None and no_slip.geometry.condition("left").condition == "no_slip"
     assert coulomb.geometry.front_back is None and coulomb.geometry.condition("bottom").friction_angle == 0.17
     assert coulomb_depth.geometry.front_back.depth == 0.04
     assert free_slip.geometry.condition("right").condition == "free_slip"
-    assert implicit.geometry.front_back == coulomb_depth.geometry.front_back
-    assert (implicit.numerics.front_back_friction, implicit.numerics.front_back_sweeps) == ("implicit_drag", 3)
-    assert coulomb_depth.numerics.front_back_friction == "split_step"
+    assert split.geometry.front_back == coulomb_depth.geometry.front_back
+    assert split.numerics.front_back_friction == "split_step"
+    # the scene's own scheme: the drag in the implicit solve, 3 solves, the first two to 1e-3
+    assert (coulomb_depth.numerics.front_back_friction, coulomb_depth.numerics.front_back_sweeps,
+            coulomb_depth.numerics.front_back_sweep_tolerance) == ("implicit_drag", 3, 1e-3)
     assert coulomb_depth.geometry.front_back.normal_stress_ratio == 1.0
     assert jaky.geometry.front_back.normal_stress_ratio == pytest.approx(1.0 - math.sin(0.35), rel=1e-12)
 
@@ -444,8 +446,12 @@ def test_an_operators_variant_changes_only_the_particle_operators():
     for variant in (corrected, shifted, both, stress, stress_shifted, pressure):
         assert variant.geometry == base.geometry and variant.material == base.material
     assert base.numerics.viscous_form == "laplacian"
-    assert dataclasses.replace(stress.numerics, viscous_form="laplacian") == base.numerics
-    assert dataclasses.replace(stress_shifted.numerics, viscous_form="laplacian") == shifted.numerics
+    # the stress form has no drag term: its variants take the front/back friction as the split step
+    scheme = base.numerics.front_back_friction
+    assert (stress.numerics.front_back_friction, stress_shifted.numerics.front_back_friction) == ("split_step",) * 2
+    assert dataclasses.replace(stress.numerics, viscous_form="laplacian", front_back_friction=scheme) == base.numerics
+    assert dataclasses.replace(stress_shifted.numerics, viscous_form="laplacian",
+                               front_back_friction=scheme) == shifted.numerics
     assert (corrected.numerics.strain_rate_operator, corrected.numerics.particle_shifting) == ("corrected", "none")
     assert (shifted.numerics.strain_rate_operator, shifted.numerics.particle_shifting) == ("mps", "fickian")
     assert shifted.numerics.shifting_coefficient == 0.5
