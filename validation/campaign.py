@@ -179,7 +179,8 @@ VISCOSITY_CAP_VARIANTS = {f"{cap:.0e}": {"material.mu_max": cap} for cap in (1e2
 
 STUDIES = {
     # 5, 2.5 and 1.25 mm fit the 150 mm silo and its 40 mm orifice exactly (whole lattice
-    # columns, symmetric about the axis); the default 2 mm cuts it as 38 mm (run.json says so).
+    # columns, symmetric about the axis); the scene's lattice_cut = "width" cuts it as 40 mm at
+    # 2 mm too, 1 mm off the axis (a centred cut there is 38 mm: run.json says which)
     "resolution": Study("l0", (0.005, 0.0025, 0.002, 0.00125), "particle spacing l0 (m)"),
     "kernel_radius": Study("re_over_l0", (2.1, 3.1, 4.0), "kernel radius re / l0"),
     "viscosity": Study("viscosity_treatment", ("explicit", "implicit"), "viscous term"),

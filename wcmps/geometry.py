@@ -8,8 +8,10 @@ each solid face, and further rows (*ghost* particles) follow until the boundary 
 thick (Koshizuka et al. 1995). The spacing is therefore l0 across the wall too, and an interior
 particle next to a wall sees the same number density n0 as one in the bulk.
 
-An orifice removes the boundary columns whose centres lie strictly inside the gap; the
-effective width (a whole number of spacings) is reported in :class:`GeometryInfo`. If the
+An orifice removes whole boundary columns (``orifice_gap``: those whose centres lie strictly
+inside the gap, or, with ``lattice_cut = "width"``, the run of round(width / l0) columns nearest
+its centre); the effective width (a whole number of spacings) and centre are reported in
+:class:`GeometryInfo`. If the
 orifice opens later than t = 0 the columns are kept as a *plug* that the solver deletes then.
 """
 
@@ -36,6 +38,7 @@ class GeometryInfo:
     plug: int
     boundary_rows: int
     orifice_effective_width: float | None
+    orifice_effective_center: float | None = None
 
     @property
     def total(self) -> int:
@@ -99,21 +102,49 @@ def _solid(points: np.ndarray, scene: Scene) -> np.ndarray:
     return solid
 
 
-def _in_orifice(points: np.ndarray, scene: Scene) -> np.ndarray:
-    """True for boundary points whose centre lies strictly inside the orifice gap."""
+def orifice_gap(scene: Scene) -> tuple[float, float] | None:
+    """(low, high), m along the orifice's wall: the span of the lattice columns the gap removes,
+    or None without an orifice. Boundary columns sit at (k + 1/2) l0 along every wall.
+    - lattice_cut = "symmetric": the columns whose centres lie strictly inside
+      [center - width/2, center + width/2]; centred, and up to 2 l0 narrower than asked (a 40 mm
+      gap centred on a 75-column, 2 mm lattice cuts 19 columns, 38 mm).
+    - lattice_cut = "width": n = round(width / l0) columns, starting at the column k that puts
+      their middle (k + n/2) l0 nearest center; the width as asked (to l0/2), the centre off by at
+      most l0 / 2. By Beverloo's Q ~ W^(3/2) the width matters more to a discharge than the
+      centre: 38 against 40 mm is 8 % of the rate, a 1 mm shift of a 40 mm gap in a 150 mm silo
+      nothing the observables resolve (their kernel has sigma = 3 mm)."""
     orifice = scene.geometry.orifice
     if orifice is None:
+        return None
+    l0 = scene.numerics.l0
+    if orifice.lattice_cut == "width":
+        columns = max(1, math.floor(orifice.width / l0 + 0.5))
+        first = math.floor(orifice.center / l0 - columns / 2 + 0.5)
+        return first * l0, (first + columns) * l0
+    tol = 1e-9 * l0
+    centres = _lattice(orifice.center - orifice.width / 2, orifice.center + orifice.width / 2, l0)
+    inside = centres[np.abs(centres - orifice.center) < orifice.width / 2 - tol]
+    if inside.size == 0:
+        return orifice.center, orifice.center
+    return float(inside[0] - l0 / 2), float(inside[-1] + l0 / 2)
+
+
+def _in_orifice(points: np.ndarray, scene: Scene) -> np.ndarray:
+    """True for boundary points beyond the orifice's wall whose column is cut (``orifice_gap``)."""
+    gap = orifice_gap(scene)
+    if gap is None:
         return np.zeros(points.shape[0], dtype=bool)
+    orifice = scene.geometry.orifice
     g = scene.geometry
     x, y = points[:, 0], points[:, 1]
-    tol = 1e-9 * scene.numerics.l0
+    tol = 1e-6 * scene.numerics.l0
     if orifice.wall == "bottom":
         along, beyond = x, y < 0
     elif orifice.wall == "left":
         along, beyond = y, x < 0
     else:
         along, beyond = y, x > g.width
-    return beyond & (np.abs(along - orifice.center) < orifice.width / 2 - tol)
+    return beyond & (along > gap[0] + tol) & (along < gap[1] - tol)
 
 
 def _distance_to_box(points: np.ndarray, width: float, height: float) -> np.ndarray:
@@ -196,17 +227,18 @@ def build(scene: Scene) -> tuple[Particles, GeometryInfo]:
         plug=int(plug.sum()),
         boundary_rows=rows,
         orifice_effective_width=_effective_width(scene),
+        orifice_effective_center=_effective_center(scene),
     )
     return particles, info
 
 
 def _effective_width(scene: Scene) -> float | None:
-    """Width of the gap actually cut: the lattice columns with centres strictly inside it."""
-    orifice = scene.geometry.orifice
-    if orifice is None:
-        return None
-    l0 = scene.numerics.l0
-    centres = _lattice(orifice.center - orifice.width / 2, orifice.center + orifice.width / 2, l0)
-    tol = 1e-9 * l0
-    inside = centres[np.abs(centres - orifice.center) < orifice.width / 2 - tol]
-    return float(inside.size * l0)
+    """Width of the gap actually cut (m): whole lattice columns (``orifice_gap``)."""
+    gap = orifice_gap(scene)
+    return None if gap is None else round((gap[1] - gap[0]) / scene.numerics.l0) * scene.numerics.l0
+
+
+def _effective_center(scene: Scene) -> float | None:
+    """Centre of the gap actually cut (m along its wall)."""
+    gap = orifice_gap(scene)
+    return None if gap is None else 0.5 * (gap[0] + gap[1])

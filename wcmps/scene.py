@@ -54,6 +54,11 @@ ORIFICE_SCHEMA = {
                      doc="the gap is closed by a plug of wall particles until this time"),
     "removal_distance": Key("float_or_word", default="auto", low=0.0, low_open=True, unit="m",
                             doc="particles this far outside the wall are removed; auto = re + 2 l0"),
+    "lattice_cut": Key("str", default="symmetric", choices=("symmetric", "width"),
+                       doc="which whole lattice columns the gap removes: symmetric = those whose centres lie "
+                           "inside it (centred on center, up to 2 l0 narrower than width); width = round(width / l0) "
+                           "columns, the run whose middle is nearest center (the width kept, the centre moved by at "
+                           "most l0 / 2); run.json reports the cut's width and centre"),
 }
 
 WALL_CONDITIONS = ("no_slip", "free_slip", "coulomb")
@@ -219,6 +224,7 @@ class Orifice:
     width: float
     open_time: float
     removal_distance: float
+    lattice_cut: str = "symmetric"
 
 
 @dataclass(frozen=True)
@@ -557,7 +563,8 @@ def _orifice(table: Any, geometry: dict[str, Any], l0: float, re: float) -> Orif
     if removal == "auto":
         removal = re + 2 * l0
     return Orifice(wall=wall, center=values["center"], width=values["width"],
-                   open_time=values["open_time"], removal_distance=float(removal))
+                   open_time=values["open_time"], removal_distance=float(removal),
+                   lattice_cut=values["lattice_cut"])
 
 
 def _block(index: int, table: Any, geometry: Geometry, l0: float) -> Block:

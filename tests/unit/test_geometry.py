@@ -85,6 +85,48 @@ def test_remove_renumbers_ghost_references():
     assert np.array_equal(after.id[after.ghost_wall[ghosts]], before_ids)
 
 
+def _silo_cut(l0: float, cut: str, width: float = 0.04) -> tuple:
+    from wcmps import scene as scene_module
+    raw = scene_module._thaw(scene_module.load("validation/cases/silo/scene.toml").raw)
+    raw["numerics"]["l0"] = l0
+    raw["geometry"]["orifice"].update(lattice_cut=cut, width=width)
+    scene = scene_module.from_dict(raw, source="silo")
+    particles, info = geometry.build(scene)
+    gap = particles.position[particles.plug & (particles.kind == WALL)]  # the wall row of the cut columns
+    return info, np.sort(gap[:, 0])
+
+
+@pytest.mark.parametrize("l0", [0.005, 0.0025, 0.00125])
+def test_both_cuts_agree_where_the_lattice_allows_a_centred_exact_gap(l0):
+    """150 mm silo, 40 mm gap centred at 75 mm: at these spacings 40 mm is an even number of
+    columns about a column face, so both rules remove the same columns, 55-95 mm."""
+    for cut in ("symmetric", "width"):
+        info, columns = _silo_cut(l0, cut)
+        assert info.orifice_effective_width == pytest.approx(0.04)
+        assert info.orifice_effective_center == pytest.approx(0.075)
+        assert columns[0] == pytest.approx(0.055 + l0 / 2) and columns[-1] == pytest.approx(0.095 - l0 / 2)
+
+
+def test_width_cut_keeps_the_width_and_moves_the_centre_by_half_a_spacing():
+    """At 2 mm the 150 mm silo has 75 columns, so a centred gap has an odd number of them: the
+    symmetric rule cuts 19 (38 mm), the width rule 20 (40 mm) with its middle at 76 mm."""
+    info, columns = _silo_cut(0.002, "symmetric")
+    assert info.orifice_effective_width == pytest.approx(0.038) and columns.size == 19
+    assert info.orifice_effective_center == pytest.approx(0.075)
+    info, columns = _silo_cut(0.002, "width")
+    assert info.orifice_effective_width == pytest.approx(0.04) and columns.size == 20
+    assert info.orifice_effective_center == pytest.approx(0.076)
+    assert np.allclose(np.diff(columns), 0.002)  # one run of adjacent columns
+    assert columns.mean() == pytest.approx(0.076)
+
+
+def test_width_cut_rounds_a_width_that_is_not_whole_columns():
+    info, columns = _silo_cut(0.002, "width", width=0.0409)  # 20.45 columns -> 20
+    assert columns.size == 20 and info.orifice_effective_width == pytest.approx(0.04)
+    info, columns = _silo_cut(0.002, "width", width=0.0411)  # 20.55 columns -> 21, centred exactly
+    assert columns.size == 21 and info.orifice_effective_center == pytest.approx(0.075)
+
+
 def test_shipped_silo_scene_has_the_papers_particle_count():
     from wcmps import scene as scene_module
     scene = scene_module.load("validation/cases/silo/scene.toml")
@@ -92,7 +134,8 @@ def test_shipped_silo_scene_has_the_papers_particle_count():
     assert info.fluid == 75 * 145  # 150 mm x 290 mm at l0 = 2 mm
     assert info.total == 12511  # the paper: 12,510 grain, wall and ghost particles
     assert info.plug > 0  # the orifice is closed while the fill settles
-    assert info.orifice_effective_width == pytest.approx(0.038)  # 19 columns, symmetric about the axis
+    assert info.orifice_effective_width == pytest.approx(0.04)  # 20 columns (lattice_cut = "width")
+    assert info.orifice_effective_center == pytest.approx(0.076)
 
 
 def test_boundary_particles_carry_their_walls_condition():

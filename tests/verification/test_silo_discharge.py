@@ -53,8 +53,9 @@ def test_silo_runs_one_second_without_blowing_up(shipped_run):
     scene, result, log = shipped_run
     assert result.status == "complete", result.message
     assert result.time >= 1.0 - 1e-9
-    # the 40 mm orifice centred at 75 mm opens whole 2 mm lattice columns: 19 of them, 38 mm
-    assert result.metadata["particles"]["orifice_effective_width"] == pytest.approx(0.038)
+    # the 40 mm orifice opens 20 whole 2 mm lattice columns, its middle 1 mm off the axis
+    assert result.metadata["particles"]["orifice_effective_width"] == pytest.approx(0.04)
+    assert result.metadata["particles"]["orifice_effective_center"] == pytest.approx(0.076)
 
 
 @pytest.mark.slow
