@@ -37,30 +37,35 @@ def depth_behind(position: np.ndarray, side: str, width: float, height: float) -
 
 
 def along_wall(position: np.ndarray, side: str, width: float, height: float, thickness: float,
-               orifice, orifice_open: bool) -> np.ndarray:
+               gap, orifice_open: bool) -> np.ndarray:
     """True where a point lies within the extent of ``side``'s wall, outside an open gap.
     Side walls span the container height (plus the corner below); bed and lid span the width
-    plus both corners."""
+    plus both corners. gap: (wall, low, high), the span along the wall of the lattice columns the
+    orifice removed (``wcmps.geometry.orifice_gap``), or None. It must be the cut, not the width
+    asked: where the two differ, a grain falling past the cut's edge was taken for one crossing
+    the bed and put back onto its face, in the gap's corner (a 2 mm silo whose 40 mm cut sat 1 mm
+    right of the asked span blew up there at 1.35 n0), and a grain over the wall's last column
+    was let into it."""
     x, y = position[:, 0], position[:, 1]
     if side in ("left", "right"):
         inside = (y > -thickness) & (y < height)
     else:
         inside = (x > -thickness) & (x < width + thickness)
-    if orifice is not None and orifice_open and orifice.wall == side:
+    if gap is not None and orifice_open and gap[0] == side:
         along = x if side == "bottom" else y
-        inside &= np.abs(along - orifice.center) >= orifice.width / 2
+        inside &= (along <= gap[1]) | (along >= gap[2])
     return inside
 
 
 def cross_walls(before: np.ndarray, position: np.ndarray, velocity: np.ndarray,
                 container: tuple[float, float], walls: tuple[str, ...], thickness: float,
-                orifice, orifice_open: bool, allowance: float) -> tuple[int, np.ndarray]:
+                gap, orifice_open: bool, allowance: float) -> tuple[int, np.ndarray]:
     """Correct the particles that crossed a solid face this step (see the module docstring).
 
     before, position, velocity: (M, 2), positions before and after the step and the velocity;
     position and velocity are modified in place. ``allowance`` (m): how far behind the face a
-    particle may go before it is corrected (to that depth). Returns (number of corrections, boolean mask
-    (M,) of particles that crossed a whole wall slab).
+    particle may go before it is corrected (to that depth). gap: the orifice's cut, as ``along_wall``.
+    Returns (number of corrections, boolean mask (M,) of particles that crossed a whole wall slab).
     """
     width, height = container
     corrections = 0
@@ -70,7 +75,7 @@ def cross_walls(before: np.ndarray, position: np.ndarray, velocity: np.ndarray,
         crossed = (depth > allowance) & (depth_behind(before, side, width, height) <= allowance)
         if not crossed.any():
             continue
-        crossed &= along_wall(position, side, width, height, thickness, orifice, orifice_open)
+        crossed &= along_wall(position, side, width, height, thickness, gap, orifice_open)
         through |= crossed & (depth >= thickness)
         hit = np.flatnonzero(crossed & (depth < thickness))
         if hit.size == 0:

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import boundaries, eos, neighbours, operators, rheology, shifting, stress_divergence, viscous
 from .errors import SceneError, SimulationError
-from .geometry import boundary_rows
+from .geometry import boundary_rows, orifice_gap
 from .kernel import lattice_constants
 from .particles import FLUID, Particles, remove
 from .scene import Scene
@@ -52,6 +52,7 @@ class Constants:
     walls: tuple[str, ...]
     boundary_thickness: float  # m
     orifice: object  # scene.Orifice or None
+    orifice_gap: tuple | None  # (wall, low, high) m: the lattice columns the orifice removed (geometry.orifice_gap)
     implicit_viscosity: bool
     implicit_tolerance: float
     implicit_max_iterations: int
@@ -95,6 +96,7 @@ class Constants:
             needs_mech_pressure=model.needs_mech_pressure,
             container=(scene.geometry.width, scene.geometry.height), walls=scene.geometry.walls,
             boundary_thickness=boundary_rows(num.l0, num.re) * num.l0, orifice=scene.geometry.orifice,
+            orifice_gap=_orifice_gap(scene),
             implicit_viscosity=num.viscosity_treatment == "implicit", implicit_tolerance=num.implicit_tolerance,
             implicit_max_iterations=num.implicit_max_iterations, max_steps=num.max_steps,
             no_slip_beta_max=num.mirror_cap if num.wall_velocity == "mirrored" else 1.0,
@@ -537,7 +539,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         shifting.apply(p.position, p.velocity, relative, p.kind, nl.offsets, nl.neighbours, c.re, c.n0,
                        c.beta, c.shifting_coefficient, c.l0, dt, start, c.period)
     corrections, through = boundaries.cross_walls(before, p.position[start:], velocity, c.container, c.walls,
-                                                  c.boundary_thickness, c.orifice, state.orifice_open,
+                                                  c.boundary_thickness, c.orifice_gap, state.orifice_open,
                                                   0.5 * c.l0)
     state.wall_collisions += corrections
     if through.any():
@@ -554,6 +556,12 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
 
 
 # ------------------------------------------------------------------ orifice
+
+
+def _orifice_gap(scene: Scene) -> tuple | None:
+    """(wall, low, high): the orifice's wall and the span along it of the columns it removed."""
+    gap = orifice_gap(scene)
+    return None if gap is None else (scene.geometry.orifice.wall, gap[0], gap[1])
 
 
 def open_orifice(state: State) -> None:

@@ -54,3 +54,49 @@ def test_crossing_grains_land_on_the_face_clear_of_wall_particles():
     nearest = np.min(np.hypot(*(position[:, None, :] - boundary[None, :, :]).transpose(2, 0, 1)), axis=1)
     assert nearest.min() >= 0.5 * L0 * (1 - 1e-9), nearest.min()  # the lattice gives l0/2 exactly
     assert np.all(velocity[:count, 1] == 0.0) and np.all(velocity[count:, 0] == 0.0)  # inelastic
+
+
+def test_the_orifice_gap_that_lets_grains_through_is_the_cut_not_the_width_asked():
+    """An 8 mm gap centred at 15 mm in a 30 mm bed on the 2 mm lattice: 15 columns, so the width
+    cut is the 4 columns from 12 to 20 mm (its middle at 16 mm), not the asked 11-19 mm. A grain
+    falling past x = 19.5 mm is inside the cut and leaves; one at 11.5 mm is over the wall's last
+    column and is put back onto the bed's face. With the asked span the two were swapped (the
+    first put back into the gap's corner, where the 2 mm silo blew up; the second let into the
+    wall)."""
+    l0 = 0.002
+    scene = scene_module.loads(f"""
+[scene]
+name = "gap"
+[geometry]
+width = 0.03
+height = 0.03
+walls = ["left", "right", "bottom"]
+[geometry.orifice]
+center = 0.015
+width = 0.008
+lattice_cut = "width"
+[[block]]
+x = [0.0, 0.03]
+y = [0.0, 0.01]
+[material]
+density = 950.0
+rheology = "newtonian"
+viscosity = 1.0
+[numerics]
+l0 = {l0}
+end_time = 0.1
+output_interval = 0.1
+""")
+    particles, info = geometry.build(scene)
+    gap = geometry.orifice_gap(scene)
+    assert gap == (0.012, 0.02) and info.orifice_effective_width == 0.008
+    before = np.array([[0.0195, 0.0002], [0.0115, 0.0002]])
+    position = before - np.array([[0.0, 0.0016], [0.0, 0.0016]])  # 1.4 mm behind the face: past l0/2
+    velocity = (position - before) / 1e-4
+    thickness = info.boundary_rows * l0
+    corrections, through = boundaries.cross_walls(before, position, velocity, (0.03, 0.03),
+                                                  ("left", "right", "bottom"), thickness,
+                                                  ("bottom", *gap), True, 0.5 * l0)
+    assert corrections == 1 and not through.any()
+    assert position[0, 1] == before[0, 1] - 0.0016  # in the cut: left alone
+    assert position[1, 1] == 0.0 and velocity[1, 1] == 0.0  # over the wall: onto the face, stopped
