@@ -6,11 +6,24 @@ import io
 import os
 import select
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from wcmps import scene as scene_module
+
+
+def load_benchmark(name: str):
+    """The script benchmarks/<name>.py as a module (benchmarks/ is not a package), to test its
+    functions without running it."""
+    import importlib.util
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def lattice(count_x: int, count_y: int, l0: float, jitter: float = 0.0, seed: int = 1) -> np.ndarray:

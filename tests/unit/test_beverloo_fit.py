@@ -1,24 +1,20 @@
 """benchmarks/beverloo.py's fits: they recover the constants of a rate made by Beverloo's law, and
 the exponent of a power law, exactly (the data are noiseless, so round-off is the tolerance)."""
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "beverloo.py"
+from tests.helpers import load_benchmark
+
 RHO_B = 950.0  # kg/m^3
 GRAIN = 0.002  # m
 
 
 @pytest.fixture(scope="module")
 def beverloo():
-    spec = importlib.util.spec_from_file_location("beverloo", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("beverloo")
 
 
 def test_beverloo_fit_recovers_c_and_k(beverloo):

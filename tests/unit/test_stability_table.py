@@ -1,20 +1,14 @@
 """benchmarks/stability.py's output: the Markdown table of the sweep and the rate read from a
 run's discharge.csv."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "stability.py"
+from tests.helpers import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def stability():
-    spec = importlib.util.spec_from_file_location("stability", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("stability")
 
 
 def result(**changes):
