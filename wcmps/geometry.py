@@ -123,9 +123,7 @@ def orifice_gap(scene: Scene) -> tuple[float, float] | None:
         return first * l0, (first + columns) * l0
     tol = 1e-9 * l0
     centres = _lattice(orifice.center - orifice.width / 2, orifice.center + orifice.width / 2, l0)
-    inside = centres[np.abs(centres - orifice.center) < orifice.width / 2 - tol]
-    if inside.size == 0:
-        return orifice.center, orifice.center
+    inside = centres[np.abs(centres - orifice.center) < orifice.width / 2 - tol]  # >= 1: the scene asks width >= 2 l0
     return float(inside[0] - l0 / 2), float(inside[-1] + l0 / 2)
 
 

@@ -10,23 +10,27 @@ from wcmps.particles import FLUID
 L0 = 0.004
 
 
-def box():
+def box(side: float = 0.08, fill: float = 0.02, l0: float = L0, orifice: str = ""):
+    """A square container of side ``side`` (m) with walls left, right and bottom, filled to
+    ``fill`` with a Newtonian material on the l0 lattice; ``orifice``: an optional
+    [geometry.orifice] table."""
     return scene_module.loads(f"""
 [scene]
 name = "crossing"
 [geometry]
-width = 0.08
-height = 0.08
+width = {side}
+height = {side}
 walls = ["left", "right", "bottom"]
+{orifice}
 [[block]]
-x = [0.0, 0.08]
-y = [0.0, 0.02]
+x = [0.0, {side}]
+y = [0.0, {fill}]
 [material]
 density = 950.0
 rheology = "newtonian"
 viscosity = 1.0
 [numerics]
-l0 = {L0}
+l0 = {l0}
 end_time = 0.1
 output_interval = 0.1
 """)
@@ -64,28 +68,10 @@ def test_the_orifice_gap_that_lets_grains_through_is_the_cut_not_the_width_asked
     first put back into the gap's corner, where the 2 mm silo blew up; the second let into the
     wall)."""
     l0 = 0.002
-    scene = scene_module.loads(f"""
-[scene]
-name = "gap"
-[geometry]
-width = 0.03
-height = 0.03
-walls = ["left", "right", "bottom"]
-[geometry.orifice]
+    scene = box(side=0.03, fill=0.01, l0=l0, orifice="""[geometry.orifice]
 center = 0.015
 width = 0.008
 lattice_cut = "width"
-[[block]]
-x = [0.0, 0.03]
-y = [0.0, 0.01]
-[material]
-density = 950.0
-rheology = "newtonian"
-viscosity = 1.0
-[numerics]
-l0 = {l0}
-end_time = 0.1
-output_interval = 0.1
 """)
     particles, info = geometry.build(scene)
     gap = geometry.orifice_gap(scene)
