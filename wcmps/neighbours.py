@@ -153,9 +153,54 @@ def max_displacement(position, reference_positions, start):
     return np.sqrt(best.max()) if n > 0 else 0.0
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
+def _count_kept(offsets, neighbours, keep, new_index, counts):
+    """counts[new_index[i] + 1] = the entries j of kept row i with keep[j]."""
+    for i in prange(offsets.shape[0] - 1):
+        if not keep[i]:
+            continue
+        count = 0
+        for k in range(offsets[i], offsets[i + 1]):
+            if keep[neighbours[k]]:
+                count += 1
+        counts[new_index[i] + 1] = count
+
+
+@njit(parallel=True, cache=True)
+def _fill_kept(offsets, neighbours, keep, new_index, kept_offsets, kept_neighbours):
+    for i in prange(offsets.shape[0] - 1):
+        if not keep[i]:
+            continue
+        slot = kept_offsets[new_index[i]]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            if keep[j]:
+                kept_neighbours[slot] = new_index[j]
+                slot += 1
+
+
+def without(nl: NeighbourList, keep: np.ndarray) -> NeighbourList:
+    """The list of the particles where ``keep`` (N,) bool is true, renumbered as
+    ``wcmps.particles.remove`` renumbers them (the kept ones in their order).
+
+    Why not a rebuild: the silo removes a particle at the orifice about every other step, and a
+    rebuild (two scans of 3 x 3 cells per particle) costs several times this one pass over the
+    list. Dropping particles only removes pairs, so the list stays a valid Verlet list for the
+    same reference positions (also renumbered) and the same skin."""
+    keep = np.ascontiguousarray(keep, dtype=np.bool_)
+    new_index = np.cumsum(keep) - 1
+    kept = int(new_index[-1]) + 1 if keep.size else 0
+    counts = np.zeros(kept + 1, dtype=np.int64)
+    _count_kept(nl.offsets, nl.neighbours, keep, new_index, counts)
+    kept_offsets = np.cumsum(counts)
+    kept_neighbours = np.empty(kept_offsets[-1], dtype=nl.neighbours.dtype)
+    _fill_kept(nl.offsets, nl.neighbours, keep, new_index, kept_offsets, kept_neighbours)
+    return NeighbourList(kept_offsets, kept_neighbours, nl.radius, np.ascontiguousarray(nl.reference_positions[keep]))
+
+
+@njit(parallel=True, cache=True)
 def _count_nonzero(coefficient, offsets, start, stop, counts):
-    for i in range(start, stop):
+    for i in prange(start, stop):
         count = 0
         for k in range(offsets[i], offsets[i + 1]):
             if coefficient[k] != 0.0:

@@ -597,7 +597,16 @@ def remove_outflow(state: State, c: Constants) -> int:
         state.removed_ids.append(p.id[out].copy())
         state.particles = remove(p, out)
         state.removed_count += count
-        state.neighbour_list = None
+        keep = ~out
+        # The list and the solve's warm start lose the removed rows rather than being rebuilt
+        # and dropped: at the silo's orifice this happens about every other step.
+        nl = state.neighbour_list
+        if nl is not None and nl.offsets.shape[0] == p.count + 1:
+            state.neighbour_list = neighbours.without(nl, keep)
+        else:
+            state.neighbour_list = None
+        if state.viscous_change is not None and state.viscous_change.shape[0] == p.count:
+            state.viscous_change = np.ascontiguousarray(state.viscous_change[keep])
     return count
 
 

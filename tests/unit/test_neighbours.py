@@ -79,3 +79,21 @@ def test_periodic_search_finds_the_pairs_across_the_seam(period):
 def test_periodic_search_refuses_a_period_shorter_than_three_cells():
     with pytest.raises(ValueError, match="fewer than 3 cells"):
         neighbours.build(np.zeros((2, 2)), 0.05, 0.14)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_dropping_particles_leaves_the_list_a_fresh_search_of_the_rest_would_give(seed):
+    """``neighbours.without`` (the orifice's removals): the pairs among the kept particles,
+    renumbered in their order, against a search of the kept reference positions."""
+    rng = np.random.default_rng(seed)
+    position = rng.uniform(0.0, 1.0, size=(600, 2))
+    radius = 0.07
+    nl = neighbours.build(position, radius)
+    keep = rng.uniform(size=600) > 0.2
+    keep[0] = False  # the first and the last row: the renumbering's edges
+    keep[-1] = False
+    kept = neighbours.without(nl, keep)
+    assert kept.offsets.size == keep.sum() + 1
+    assert np.array_equal(kept.reference_positions, position[keep])
+    assert listed_pairs(kept) == brute_force_pairs(position[keep], radius)
+    assert kept.radius == radius
