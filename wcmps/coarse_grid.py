@@ -173,15 +173,12 @@ def coarse_correction(residual, aggregate, factors, start, stop, coarse, out):
     add_prolonged(coarse, aggregate, start, stop, out)
 
 
-def build(position: np.ndarray, coefficient: np.ndarray, diagonal: np.ndarray, offsets: np.ndarray,
-          neighbours: np.ndarray, factor: float, start: int, cell_size: float, re: float,
-          period: float = 0.0) -> tuple | None:
-    """The coarse level of Eq. 1 for the matrix of ``wcmps.viscous.apply_matrix``: returns
-    (aggregate (N,), factors (2, n_c, width + 1), scratch (2, n_c)). cell_size in m (>= re keeps
-    the band narrow); factor = dt / rho0; re (m): the pairs' reach, which bounds the band.
-    None when the fluid's bounding box holds more than MAX_CELLS_PER_PARTICLE cells per particle
-    (a few grains flung far from the rest): the empty cells would cost more than the coarse level
-    saves, and the step is solved with Jacobi alone."""
+def galerkin_band(position: np.ndarray, coefficient: np.ndarray, diagonal: np.ndarray, offsets: np.ndarray,
+                  neighbours: np.ndarray, factor: float, start: int, cell_size: float, re: float,
+                  period: float = 0.0) -> tuple | None:
+    """The aggregates and A_c of Eq. 1, not yet factorised: (aggregate (N,), band (2, n_c, width + 1)),
+    for the matrix of ``wcmps.viscous.apply_matrix`` (arguments as ``build``); None when the
+    fluid's bounding box holds more than MAX_CELLS_PER_PARTICLE cells per particle."""
     stop = position.shape[0]
     aggregate, cells, columns = cell_aggregates(position, start, stop, cell_size, period)
     if cells > MAX_CELLS_PER_PARTICLE * max(stop - start, 1) + 1:
@@ -192,8 +189,42 @@ def build(position: np.ndarray, coefficient: np.ndarray, diagonal: np.ndarray, o
     else:  # a pair (r < re) spans at most `reach` cells in x and in y
         reach = math.ceil(re / cell_size)
         width = min(reach * columns + reach, cells - 1)
-    factors = assemble_coarse(coefficient, diagonal, offsets, neighbours, aggregate, factor, start, stop, cells,
-                              width)
+    band = assemble_coarse(coefficient, diagonal, offsets, neighbours, aggregate, factor, start, stop, cells, width)
+    return aggregate, band
+
+
+@njit(cache=True)
+def _add_diagonal(band, aggregate, extra, factor, start, stop):
+    """band[c, I, 0] += factor sum_{i in I} extra[i]: P^T (factor diag(extra)) P, for both components."""
+    for i in range(start, stop):
+        a = aggregate[i]
+        band[0, a, 0] += factor * extra[i]
+        band[1, a, 0] += factor * extra[i]
+
+
+def factorise(galerkin: tuple, factor: float, start: int, extra_diagonal: np.ndarray | None = None) -> tuple:
+    """The coarse level ready to apply, (aggregate, factors, scratch), from ``galerkin_band``'s
+    (aggregate, band), with ``extra_diagonal`` (N,) kg/(m^3 s) times ``factor`` added to both
+    components' diagonals first (the front/back drag: a re-solve of one step changes only that,
+    so the Galerkin product is assembled once and only the Cholesky factor is redone)."""
+    aggregate, band = galerkin
+    factors = band.copy()
+    if extra_diagonal is not None:
+        _add_diagonal(factors, aggregate, extra_diagonal, factor, start, aggregate.shape[0])
     banded_cholesky(factors[0])
     banded_cholesky(factors[1])
-    return aggregate, factors, np.zeros((2, cells))
+    return aggregate, factors, np.zeros((2, band.shape[1]))
+
+
+def build(position: np.ndarray, coefficient: np.ndarray, diagonal: np.ndarray, offsets: np.ndarray,
+          neighbours: np.ndarray, factor: float, start: int, cell_size: float, re: float,
+          period: float = 0.0) -> tuple | None:
+    """The coarse level of Eq. 1 for the matrix of ``wcmps.viscous.apply_matrix``: returns
+    (aggregate (N,), factors (2, n_c, width + 1), scratch (2, n_c)). cell_size in m (>= re keeps
+    the band narrow); factor = dt / rho0; re (m): the pairs' reach, which bounds the band.
+    None when the fluid's bounding box holds more than MAX_CELLS_PER_PARTICLE cells per particle
+    (a few grains flung far from the rest): the empty cells would cost more than the coarse level
+    saves, and the step is solved with Jacobi alone."""
+    galerkin = galerkin_band(position, coefficient, diagonal, offsets, neighbours, factor, start, cell_size, re,
+                             period)
+    return None if galerkin is None else factorise(galerkin, factor, start)

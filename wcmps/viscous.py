@@ -33,7 +33,7 @@ from numba import njit, prange
 from .errors import SimulationError
 from .kernel import pair_dx, weight
 from .boundaries import wall_factors
-from .coarse_grid import build as build_coarse_level, coarse_correction
+from .coarse_grid import coarse_correction, factorise, galerkin_band
 from .neighbours import compact_pairs
 from .operators import pair_mean_viscosity
 from .stress_divergence import StressGeometry, apply_operator, operator_diagonal
@@ -256,6 +256,10 @@ class Assembled:
     diagonal: np.ndarray
     offsets: np.ndarray
     neighbours: np.ndarray
+    # the coarse level's Galerkin product without the drag (``coarse_grid.galerkin_band``), with the
+    # (factor, cell) it was built for, once a two-level solve has needed it
+    coarse_galerkin: tuple | None = None
+    coarse_key: tuple | None = None
 
 
 def assemble(position, viscosity, is_fluid, wall_frame, stick, beta_max: float, offsets, neighbours, re: float,
@@ -270,6 +274,22 @@ def assemble(position, viscosity, is_fluid, wall_frame, stick, beta_max: float, 
                       start, n, pair_viscosity == "arithmetic", coefficient, diagonal, period)
     compact_offsets, compact_neighbours, compact_coefficient = compact_pairs(coefficient, offsets, neighbours, start)
     return Assembled(compact_coefficient, diagonal, compact_offsets, compact_neighbours)
+
+
+def _coarse_level(assembled: Assembled, position, factor: float, start: int, cell: float, re: float, period: float,
+                  drag: np.ndarray | None) -> tuple | None:
+    """The two-level preconditioner's coarse level for ``assembled`` plus ``drag``: the Galerkin
+    product of the drag-free matrix is kept on ``assembled`` and reused by the step's re-solves,
+    whose matrices differ only in the drag on the diagonal (P^T diag(drag) P is diagonal)."""
+    key = (factor, cell)
+    if assembled.coarse_key != key:
+        assembled.coarse_galerkin = galerkin_band(position, assembled.coefficient, assembled.diagonal,
+                                                  assembled.offsets, assembled.neighbours, factor, start, cell, re,
+                                                  period)
+        assembled.coarse_key = key
+    if assembled.coarse_galerkin is None:
+        return None
+    return factorise(assembled.coarse_galerkin, factor, start, drag)
 
 
 def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wall_frame, stick, beta_max: float,
@@ -314,8 +334,7 @@ def solve(rhs: np.ndarray, guess: np.ndarray, position, viscosity, is_fluid, wal
         shape, preconditioner = _empty_shape(compact_neighbours.dtype), diagonal
         coarse = None
         if coarse_cell > 0.0:
-            coarse = build_coarse_level(position, compact_coefficient, diagonal, compact_offsets, compact_neighbours,
-                                        factor, start, coarse_cell, re, period)
+            coarse = _coarse_level(assembled, position, factor, start, coarse_cell, re, period, drag)
     else:
         shape = stress.as_tuple()
         preconditioner = np.zeros((n, 2))

@@ -61,6 +61,23 @@ def test_coarse_matrix_is_the_galerkin_product(cell_over_re, component):
     assert np.allclose(band_to_dense(band[component]), expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
 
 
+def test_a_drag_added_to_the_kept_galerkin_product_is_the_product_of_the_dragged_matrix():
+    """The step's re-solves reuse the drag-free A_c and add P^T (factor diag(drag)) P: the factor
+    must be that of A_c built from the matrix with the drag on its diagonal (to round-off)."""
+    position, is_fluid, mu, nl, scale, frame, stick, start, matrix = compact_system("coulomb")
+    coefficient, diagonal, offsets, neighbour_rows = matrix
+    n = position.shape[0]
+    drag = np.zeros(n)
+    drag[start:] = np.random.default_rng(3).uniform(0.0, 5e4, n - start)
+    kept = coarse_grid.galerkin_band(position, coefficient, diagonal, offsets, neighbour_rows, FACTOR, start, RE, RE)
+    reused = coarse_grid.factorise(kept, FACTOR, start, drag)
+    fresh = coarse_grid.build(position, coefficient, diagonal + drag[:, None], offsets, neighbour_rows, FACTOR, start,
+                              RE, RE)
+    assert np.array_equal(reused[0], fresh[0])
+    assert np.allclose(reused[1], fresh[1], rtol=1e-12, atol=1e-12 * np.abs(fresh[1]).max())
+    assert not np.allclose(reused[1], coarse_grid.factorise(kept, FACTOR, start)[1], rtol=1e-6)  # the drag counts
+
+
 def test_banded_cholesky_factor_reproduces_the_matrix_and_solves():
     rng = np.random.default_rng(5)
     n, width = 40, 6
