@@ -79,12 +79,15 @@ def analytic(r: np.ndarray, n: float, K: float) -> np.ndarray:
 
 
 def measure(n: float = 1.0, m: float = 1000.0, K: float = 10.0, l0: float = 0.002, end_time: float = 0.15,
-            periodic: bool = False) -> dict:
+            periodic: bool = False, numerics: dict | None = None) -> dict:
     """Run the channel and compare the binned profile (middle half of the length, or all of a
     periodic channel) with the analytic one. Returns the figures and the profile (SI units);
     ``largest_spread_in_bin_over_u_max``: the largest standard deviation of u within one bin,
-    relative to u_max (a periodic channel is invariant along x, so it is round-off there)."""
+    relative to u_max (a periodic channel is invariant along x, so it is round-off there).
+    ``numerics``: keys of [numerics] to change, e.g. {"viscous_substeps": 4}."""
     scene = channel_scene(n, m, K, l0, end_time, periodic)
+    if numerics:
+        scene = scene.with_numerics(**numerics)
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)

@@ -181,6 +181,13 @@ NUMERICS_SCHEMA = {
                                       doc="front_back_sweeps = k > 1: the relative residual at which the first "
                                           "k - 1 solves stop (they only set the next drag); the last stops at "
                                           "implicit_tolerance"),
+    "viscous_substeps": Key("int", default=1, low=1, high=16,
+                            doc="viscosity_treatment = \"implicit\": steps per implicit viscous solve. k > 1 "
+                                "solves Eq. 18 (with its viscosity, wall factors and front/back drag) over the "
+                                "window k dt every k-th step and applies the viscous acceleration it gives, "
+                                "(u_solved - u_rhs) / (k dt), as a force on that step and the next k - 1; the "
+                                "acoustic (pressure) step stays at the CFL dt (a multi-rate split; its error is "
+                                "the viscous term's lag, of order k dt)"),
     "wall_friction_sweeps": Key("int", default=1, low=1, high=20,
                                 doc="implicit viscous solves per step where a wall is coulomb: 1 = the wall factors lagged from "
                                     "the start of the step; k > 1 re-evaluates them from the solved velocity and "
@@ -317,6 +324,7 @@ class Numerics:
     front_back_drag_cap: float = 1.0e3
     front_back_sweeps: int = 1
     front_back_sweep_tolerance: float = 1e-6
+    viscous_substeps: int = 1
 
     @property
     def re(self) -> float:
@@ -637,6 +645,7 @@ def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, .
         sound_speed = values["sound_speed_factor"] * math.sqrt(2.0 * gravity * fill_height)
     values = dict(values, sound_speed=float(sound_speed))
     _check_front_back_drag(values)
+    _check_viscous_substeps(values, geometry)
     return Numerics(**values)
 
 
@@ -652,6 +661,22 @@ def _check_front_back_drag(values: dict[str, Any]) -> None:
     if values["viscous_form"] != "laplacian":
         raise SceneError("numerics.front_back_friction = \"implicit_drag\" needs numerics.viscous_form = "
                          f"\"laplacian\" (got {values['viscous_form']!r}); or use \"split_step\"")
+
+
+def _check_viscous_substeps(values: dict[str, Any], geometry: Geometry) -> None:
+    """numerics.viscous_substeps > 1 lags the implicit solve's acceleration over its window; the
+    terms that need the viscosity's p_mech between solves (the front/back split step) or a
+    per-step explicit viscous force have no such lagged form."""
+    if values["viscous_substeps"] == 1:
+        return
+    k = values["viscous_substeps"]
+    if values["viscosity_treatment"] != "implicit" or values["viscous_form"] != "laplacian":
+        raise SceneError(f"numerics.viscous_substeps = {k} needs numerics.viscosity_treatment = \"implicit\" and "
+                         f"viscous_form = \"laplacian\" (got {values['viscosity_treatment']!r}, "
+                         f"{values['viscous_form']!r}); or set it to 1")
+    if geometry.front_back is not None and values["front_back_friction"] != "implicit_drag":
+        raise SceneError(f"numerics.viscous_substeps = {k} needs numerics.front_back_friction = \"implicit_drag\" "
+                         f"(got {values['front_back_friction']!r}, which needs p_mech every step); or set it to 1")
 
 
 def help_text() -> str:

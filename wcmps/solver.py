@@ -80,6 +80,7 @@ class Constants:
     front_back_sweeps: int = 1  # numerics.front_back_sweeps
     front_back_sweep_tolerance: float = 1e-6  # numerics.front_back_sweep_tolerance
     dilatancy: rheology.Dilatancy | None = None  # material.dilatancy = "linear"; None = packing stays 1
+    viscous_substeps: int = 1  # numerics.viscous_substeps: steps per implicit viscous solve
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -119,12 +120,23 @@ class Constants:
             front_back_drag_cap=num.front_back_drag_cap, front_back_sweeps=num.front_back_sweeps,
             front_back_sweep_tolerance=num.front_back_sweep_tolerance,
             dilatancy=rheology.dilatancy_of(scene.material.density, scene.material.parameters),
+            viscous_substeps=_viscous_substeps(scene),
         )
 
     @property
     def viscous_scale(self) -> float:
         """4 d / (lambda n0) of Eq. 18, 1/m^2."""
         return 4.0 * DIMENSION / (self.laplacian_lambda * self.n0)
+
+
+def _viscous_substeps(scene: Scene) -> int:
+    """numerics.viscous_substeps; the dilatancy law relaxes the packing from p_mech every step,
+    which the steps between solves do not compute, so the two do not combine."""
+    substeps = scene.numerics.viscous_substeps
+    if substeps > 1 and rheology.dilatancy_of(scene.material.density, scene.material.parameters) is not None:
+        raise SceneError(f"numerics.viscous_substeps = {substeps} cannot run with material.dilatancy = "
+                         f"{scene.material.parameters['dilatancy']!r} (it needs p_mech every step); set it to 1")
+    return substeps
 
 
 def _has_coulomb_walls(scene: Scene) -> bool:
@@ -165,6 +177,10 @@ class State:
     implicit_solves: viscous.SolveStats = field(default_factory=viscous.SolveStats)
     stop_requested: bool = False
     viscous_change: np.ndarray | None = None  # u* - rhs of the last implicit solve (N, 2), m/s
+    # numerics.viscous_substeps > 1: the acceleration (N, 2) m/s^2 of the last solve, applied until
+    # the next one, and the steps left before it
+    viscous_acceleration: np.ndarray | None = None
+    steps_to_viscous_solve: int = 0
     particle_steps: int = 0  # sum over steps of the particle count (throughput)
     first_step_seconds: float | None = None  # wall time of the first step (JIT compile or cache load)
     peak_speed: float = 0.0  # m/s, largest fluid speed at the start of any step (c0 should be ~10x it)
@@ -442,6 +458,53 @@ def implicit_viscous_solve(state: State, c: Constants, nl: neighbours.NeighbourL
     return solved, total_iterations
 
 
+def implicit_solve_warm(state: State, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray,
+                        stick: np.ndarray, dt: float, front_back: FrontBackDrag | None) -> np.ndarray:
+    """``implicit_viscous_solve`` over dt with the state's velocity as the right-hand side,
+    started from it plus the last solve's viscous change (u* - rhs): in slowly varying flow that
+    change barely moves from step to step (in a resting layer it is the -dt g the viscosity
+    takes away every step), so CG starts near the answer. Returns the solved velocity (N, 2)."""
+    p = state.particles
+    guess = p.velocity.copy()
+    previous = state.viscous_change
+    if previous is not None and previous.shape == guess.shape:
+        guess[p.first_fluid:] += previous[p.first_fluid:]
+    solved, iterations = implicit_viscous_solve(state, c, nl, is_fluid, stick, guess, dt, front_back)
+    state.viscous_change = solved - p.velocity
+    state.implicit_solves.add(iterations)
+    return solved
+
+
+def viscous_solve_due(state: State, c: Constants) -> bool:
+    """Whether this step solves Eq. 18: every step, or with numerics.viscous_substeps = k every
+    k-th (and whenever the particles changed in a way the kept acceleration does not follow)."""
+    if c.viscous_substeps == 1 or not c.implicit_viscosity:
+        return True
+    kept = state.viscous_acceleration
+    return kept is None or kept.shape[0] != state.particles.count or state.steps_to_viscous_solve <= 0
+
+
+def viscous_acceleration(state: State, c: Constants, nl: neighbours.NeighbourList, is_fluid: np.ndarray,
+                         stick: np.ndarray, acceleration: np.ndarray, window: float,
+                         front_back: FrontBackDrag | None) -> None:
+    """numerics.viscous_substeps = k: solve Eq. 18 over the window k dt (s) from the start-of-step
+    velocity u^n plus k dt of the other accelerations (fluid rows, (N_f, 2) m/s^2: gravity and
+    the predictor's pressure part) and keep a_v = (u_solved - u_rhs) / (k dt) (N, 2) m/s^2 in
+    ``state.viscous_acceleration`` for this step and the next k - 1. Backward Euler over the
+    window, so the stiff viscous and drag terms stay stable; what the lag costs is that a_v does
+    not see the velocity the pressure steps change within the window."""
+    p = state.particles
+    start = p.first_fluid
+    current = p.velocity.copy()
+    p.velocity[start:] += window * acceleration
+    try:
+        solved = implicit_solve_warm(state, c, nl, is_fluid, stick, window, front_back)
+        state.viscous_acceleration = (solved - p.velocity) / window
+    finally:
+        p.velocity[:] = current
+    state.steps_to_viscous_solve = c.viscous_substeps
+
+
 def step(state: State, c: Constants, next_event: float = math.inf, with_strain_rate: bool = False) -> float:
     """One predictor-corrector step (Eq. 20). Returns dt (s).
 
@@ -454,6 +517,10 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
        front_back_friction = "implicit_drag" the front/back friction is a drag in step 2's solve.
     6. (particle_shifting = "fickian") the shift of the particle positions (``wcmps.shifting``).
 
+    With numerics.viscous_substeps = k > 1, step 1's wall factors and viscosity and step 2's
+    solve run every k-th step only, over the window k dt (``viscous_acceleration``); the steps in
+    between add the acceleration that solve gave to the predictor instead.
+
     Accelerations divide by rho0, not rho_i = rho0 n_i/n0: in the bulk they differ by the ~1 %
     of weak compressibility, while at the free surface n_i drops because neighbours are missing,
     not because the material is rarer, and dividing by it would inflate surface forces.
@@ -461,6 +528,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     p = state.particles
     start, stop = p.first_fluid, p.count
     is_fluid = p.kind == FLUID
+    solve_now = viscous_solve_due(state, c)
+    stick = mech = None  # with viscous_substeps > 1 and no solve this step, nothing reads them
     if state.step == 0 or state.last_dt == 0.0:
         # First step: the viscosity (hence the viscous bound) is not known yet.
         nl = ensure_neighbours(state, c, c.cfl * c.l0 / c.c0)
@@ -472,9 +541,10 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         state.peak_speed = max(state.peak_speed, speed)
         dt, bound = choose_dt(state, c, next_event, speed)
         nl = ensure_neighbours(state, c, dt, speed)
-        stick = wall_stick(state, c, nl, is_fluid)
-        mech = update_viscosity(state, c, nl, with_strain_rate, is_fluid, stick)
-        dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
+        if solve_now:
+            stick = wall_stick(state, c, nl, is_fluid)
+            mech = update_viscosity(state, c, nl, with_strain_rate, is_fluid, stick)
+            dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
     if c.dilatancy is not None:
         relax_packing(p, c, nl, mech, dt)
 
@@ -495,24 +565,22 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         share = 1.0 if c.incremental_pressure else 1.0 - c.alpha
         force[start:] -= share * grad[start:]
         old_gradient = grad if c.incremental_pressure else None
+    window = c.viscous_substeps * dt  # the span the viscous solve covers (dt unless sub-stepped)
     front_back = None
-    if c.front_back_implicit and c.front_back_coefficient > 0:
-        front_back = FrontBackDrag(front_back_drag(p, c, mech, dt), mech)
+    if solve_now and c.front_back_implicit and c.front_back_coefficient > 0:
+        front_back = FrontBackDrag(front_back_drag(p, c, mech, window), mech)
     before = p.position[start:].copy()
     velocity = p.velocity[start:]
-    velocity += dt * (np.asarray(c.gravity) + force[start:] / c.rho0)
-    if c.implicit_viscosity:
-        # Initial guess: the right-hand side plus the previous step's viscous change (u* - rhs).
-        # In slowly varying flow that change barely moves from step to step (in a resting layer
-        # it is the -dt g the viscosity takes away every step), so CG starts near the answer.
-        guess = p.velocity.copy()
-        previous = state.viscous_change
-        if previous is not None and previous.shape == guess.shape:
-            guess[start:] += previous[start:]
-        solved, iterations = implicit_viscous_solve(state, c, nl, is_fluid, stick, guess, dt, front_back)
-        state.viscous_change = solved - p.velocity
-        velocity[:] = solved[start:]
-        state.implicit_solves.add(iterations)
+    acceleration = np.asarray(c.gravity) + force[start:] / c.rho0
+    if c.implicit_viscosity and c.viscous_substeps > 1:
+        if solve_now:
+            viscous_acceleration(state, c, nl, is_fluid, stick, acceleration, window, front_back)
+        state.steps_to_viscous_solve -= 1
+        velocity += dt * (acceleration + state.viscous_acceleration[start:])
+    else:
+        velocity += dt * acceleration
+    if c.implicit_viscosity and c.viscous_substeps == 1:
+        velocity[:] = implicit_solve_warm(state, c, nl, is_fluid, stick, dt, front_back)[start:]
     p.position[start:] += dt * velocity
 
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density,
@@ -607,6 +675,8 @@ def remove_outflow(state: State, c: Constants) -> int:
             state.neighbour_list = None
         if state.viscous_change is not None and state.viscous_change.shape[0] == p.count:
             state.viscous_change = np.ascontiguousarray(state.viscous_change[keep])
+        if state.viscous_acceleration is not None and state.viscous_acceleration.shape[0] == p.count:
+            state.viscous_acceleration = np.ascontiguousarray(state.viscous_acceleration[keep])
     return count
 
 

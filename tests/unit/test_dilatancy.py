@@ -141,3 +141,13 @@ def test_the_free_surface_layer_is_the_surface_rows_and_those_within_re():
         assert surface.any() and not surface.all()
         gaps = np.linalg.norm(position[:, None, :] - position[None, surface, :], axis=2).min(axis=1)
         assert np.array_equal(layer, gaps < re)
+
+
+def test_the_law_refuses_a_sub_stepped_viscous_solve():
+    """The law relaxes the packing from p_mech every step; with numerics.viscous_substeps > 1 the
+    steps between solves compute no p_mech, so the solver refuses the pair before it runs."""
+    from wcmps import solver
+    scene = block_scene(silo_material()).with_numerics(viscosity_treatment="implicit", viscous_substeps=2)
+    with pytest.raises(SceneError, match=r"numerics\.viscous_substeps = 2 .* material\.dilatancy"):
+        solver.Constants.from_scene(scene)
+    assert solver.Constants.from_scene(scene.with_numerics(viscous_substeps=1)).viscous_substeps == 1

@@ -89,6 +89,22 @@ def test_implicit_front_back_drag_needs_the_eq18_solve():
     assert scene_module.from_dict(raw).numerics.front_back_friction == "implicit_drag"
 
 
+def test_viscous_substeps_need_the_implicit_solve_and_the_front_back_drag():
+    """numerics.viscous_substeps > 1 holds the implicit solve's acceleration between solves: an
+    explicit viscous step has nothing to hold, and the front/back split step would need p_mech
+    on the steps between solves; a plain 2-D scene has no front/back friction to mind."""
+    raw = with_changes(("numerics", "viscous_substeps"), 4)
+    assert "viscosity_treatment = \"implicit\"" in error_of(raw)
+    raw["numerics"]["viscosity_treatment"] = "implicit"
+    assert scene_module.from_dict(raw).numerics.viscous_substeps == 4
+    raw["geometry"]["front_back_walls"] = {"depth": 0.04, "friction_angle": 0.17}
+    message = error_of(raw)
+    assert "front_back_friction = \"implicit_drag\"" in message and "set it to 1" in message
+    raw["numerics"]["front_back_friction"] = "implicit_drag"
+    assert scene_module.from_dict(raw).numerics.viscous_substeps == 4
+    assert "numerics.viscous_substeps" in error_of(with_changes(("numerics", "viscous_substeps"), 0))
+
+
 def test_output_interval_longer_than_run_is_refused():
     message = error_of(with_changes(("numerics", "output_interval"), 2.0))
     assert "numerics.output_interval" in message

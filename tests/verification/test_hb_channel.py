@@ -14,6 +14,7 @@ would see the wall condition break. The plug must be flat: its mean shear rate i
 the analytic wall shear rate (measured ~1 %, for m = 10, 100 and 1000 s alike).
 """
 
+import numpy as np
 import pytest
 
 from validation.hb_channel import measure
@@ -45,3 +46,17 @@ def test_periodic_channel_converges_to_the_analytic_profile():
     ratio = fine["rms_error_over_u_max"] / coarse["rms_error_over_u_max"]
     assert ratio <= 0.6, (coarse["rms_error_over_u_max"], fine["rms_error_over_u_max"])
     assert fine["rms_error_over_u_max"] < 0.05, fine["rms_error_over_u_max"]
+
+
+def test_sub_stepped_viscous_solve_reaches_the_same_steady_profile():
+    """numerics.viscous_substeps = 4 (one implicit solve every 4 steps, its acceleration held in
+    between): a steady flow is a fixed point of the lagged scheme too (the held acceleration is
+    then the one that balances the body force), so the profile must meet the same bounds as every
+    step's solve, and the two binned profiles must agree to 1 % of u_max (the start-up transient,
+    0.15 s against a viscous time h^2 rho / mu ~ 0.04 s, has died out to that level by the end)."""
+    every_step = measure(n=1.0, m=1000.0, K=10.0)
+    sub_stepped = measure(n=1.0, m=1000.0, K=10.0, numerics={"viscous_substeps": 4})
+    assert sub_stepped["rms_error_over_u_max"] < 0.08, sub_stepped["rms_error_over_u_max"]
+    assert sub_stepped["mean_shear_rate_in_plug_per_s"] < 0.02 * sub_stepped["shear_rate_at_wall_analytic_per_s"]
+    difference = np.abs(np.array(sub_stepped["profile"]["simulated_m_per_s"]) - np.array(every_step["profile"]["simulated_m_per_s"]))
+    assert difference.max() < 0.01 * every_step["u_max_m_per_s"], difference.max() / every_step["u_max_m_per_s"]
