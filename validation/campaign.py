@@ -192,6 +192,9 @@ STUDIES = {
     "operators": Study("operators", tuple(OPERATOR_VARIANTS), "particle operators", OPERATOR_VARIANTS),
     "viscosity_cap": Study("mu_max", tuple(VISCOSITY_CAP_VARIANTS), "viscosity cap mu_max (Pa s)",
                            VISCOSITY_CAP_VARIANTS),
+    # issue 13: one implicit solve per k steps (numerics.viscous_substeps), its acceleration held
+    # in between; a cost knob only as far as the answer does not move with k
+    "viscous_substeps": Study("viscous_substeps", (1, 2, 4), "steps per implicit viscous solve k"),
     # one case per stored DEM reference (``stored_references``), each at its reference's depth:
     # its values are found at run time, so ``run_depth_study`` builds the cases, not study_cases
     "depth": Study("depth", (), "front/back wall distance T (m), one case per stored DEM reference"),
@@ -283,9 +286,14 @@ def _study_value(definition: Study, value: Any) -> Any:
     if isinstance(definition.values[0], str):
         return str(value)
     try:
-        return float(value)
+        number = float(value)
     except ValueError:
         raise ValidationError(f"--values {value!r} is not a number ({definition.label})") from None
+    if isinstance(definition.values[0], int):  # a count (viscous_substeps): whole numbers only
+        if number != int(number):
+            raise ValidationError(f"--values {value!r} is not a whole number ({definition.label})")
+        return int(number)
+    return number
 
 
 def _load_scene(case: Case):

@@ -294,13 +294,15 @@ def build_parser() -> argparse.ArgumentParser:
                "                 corrected_pressure (the pressure gradient renormalised by the moment matrix)\n"
                "  viscosity_cap  material.mu_max = 1e+02, 1e+03, 1e+04 (the scene's), 1e+05 Pa s: the rigid\n"
                "                 branch's regularisation, whose stiffness sets the implicit solve's iterations\n"
+               "  viscous_substeps  k = 1 (the scene's), 2, 4 steps per implicit viscous solve, its\n"
+               "                 acceleration held in between (numerics.viscous_substeps)\n"
                "  depth          one case per stored DEM reference (validation/cases/silo/reference*), the\n"
                "                 scene's front/back walls at that reference's depth; OUT/<reference>/ each,\n"
                "                 and OUT/depth_summary.md: the DEM's and the model's change of rate with depth\n"
                "output: OUT/cases/<case>/ (run + observables/), OUT/report/ (report.md, report.html, PNG,\n"
                "metrics.csv, cases.csv, data/); the report folder exists only when complete.")
     campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "preconditioner",
-                                              "walls", "rheology", "operators", "viscosity_cap", "depth"],
+                                              "walls", "rheology", "operators", "viscosity_cap", "viscous_substeps", "depth"],
                           default=None,
                           help="speed-accuracy study (default: the single default case)")
     campaign.add_argument("--values", nargs="+", default=None, metavar="V",

@@ -538,3 +538,17 @@ def test_load_campaign_gives_the_reports_numbers_as_dataframes(local_campaign, t
     assert set(tables.steady_rate["source"]) == {"reference", "same", "cfl_0.4"}
     with pytest.raises(ValidationError, match="holds no complete campaign report"):
         load_campaign(tmp_path)
+
+
+def test_the_viscous_substeps_study_sets_whole_counts_and_nothing_else():
+    """--study viscous_substeps: k = 1 (the scene's), 2, 4; --values must be whole numbers (the
+    scene key is an int, and 2.5 steps per solve means nothing)."""
+    base = campaign._load_scene(campaign.study_cases(None)[0])
+    cases = campaign.study_cases("viscous_substeps")
+    loaded = [campaign._load_scene(case) for case in cases]
+    assert [scene.numerics.viscous_substeps for scene in loaded] == [1, 2, 4]
+    assert loaded[0].numerics == base.numerics
+    assert [campaign._load_scene(c).numerics.viscous_substeps
+            for c in campaign.study_cases("viscous_substeps", values=["3"])] == [3]
+    with pytest.raises(ValidationError, match="whole number"):
+        campaign.study_cases("viscous_substeps", values=["2.5"])
