@@ -14,6 +14,11 @@ matters, and it is reported).
 LIGGGHTS job or a second campaign would: issue 13's busy machine. --adaptive-threads lets the
 run's thread count follow the cores that process leaves free (wcmps.threads), as `wcmps run`
 does when --threads is not given.
+
+--baseline REV first runs the same benchmark, with the same options, on the code of git revision
+REV (exported to a scratch folder, its own copy of this script), then on the current code, one
+after the other in this invocation, and prints both with the ratio of their wall times after the
+first step (the first step includes the JIT compile, which the exported copy pays afresh).
 """
 
 from __future__ import annotations
@@ -71,6 +76,49 @@ def busy_process(enabled: bool):
         process.wait()
 
 
+WARM_UP = ["--end-time", "0.002", "--settle-max", "0.002"]  # a few steps: compiles every kernel of a step
+
+
+def run_benchmark(code: Path, arguments: list[str]) -> dict:
+    """This benchmark's JSON from the copy of it in ``code`` (a source tree), run with ``arguments``
+    by this interpreter, with that tree first on the import path; a few steps first, so that
+    both codes run from a warm JIT cache."""
+    environment = dict(os.environ, PYTHONPATH=str(code))
+    script = str(code / "benchmarks" / "silo_discharge.py")
+    for extra in (WARM_UP, []):
+        completed = subprocess.run([sys.executable, script, *arguments, *extra], env=environment,
+                                   capture_output=True, text=True, check=False)
+        if completed.returncode != 0:
+            raise SystemExit(f"the benchmark in {code} failed:\n{completed.stderr[-2000:]}")
+    return json.loads(completed.stdout)
+
+
+def after_first_step(figures: dict) -> float:
+    """Wall seconds of a run less its first step (JIT compile or cache load)."""
+    return figures["wall_seconds"] - (figures.get("first_step_seconds") or 0.0)
+
+
+def compare_with(revision: str, arguments: list[str]) -> None:
+    """Run the benchmark on ``revision`` (git archive into a scratch folder), then on this tree;
+    print both and the wall-time ratio."""
+    here = Path(__file__).resolve().parents[1]
+    commit = subprocess.run(["git", "-C", str(here), "rev-parse", revision], capture_output=True, text=True,
+                            check=True).stdout.strip()
+    with tempfile.TemporaryDirectory() as scratch:
+        archive = subprocess.run(["git", "-C", str(here), "archive", commit], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", scratch], input=archive.stdout, check=True)
+        baseline = run_benchmark(Path(scratch), arguments)
+    current = run_benchmark(here, arguments)
+    print(json.dumps({
+        "benchmark": "silo discharge, baseline against current",
+        "baseline_commit": commit,
+        "baseline": baseline,
+        "current": current,
+        "wall_seconds_after_first_step": {"baseline": after_first_step(baseline), "current": after_first_step(current)},
+        "speed_up": after_first_step(baseline) / after_first_step(current),
+    }, indent=2))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--treatment", choices=["implicit", "explicit"], default="implicit")
@@ -85,7 +133,12 @@ def main() -> None:
                         help="the thread count follows the free cores (wcmps.threads), at most --threads")
     parser.add_argument("--with-load", action="store_true",
                         help="run one other CPU-bound process alongside (a busy machine)")
+    parser.add_argument("--baseline", metavar="REV", default=None,
+                        help="also run this benchmark on git revision REV first, and print the ratio")
     args = parser.parse_args()
+    if args.baseline:
+        compare_with(args.baseline, [a for a in sys.argv[1:] if a not in ("--baseline", args.baseline)])
+        return
     if args.threads:
         numba.set_num_threads(args.threads)
 
@@ -118,6 +171,7 @@ def main() -> None:
         "settling": {k: v for k, v in (meta["settling"] or {}).items() if k != "history"},
         "steps": meta["steps"],
         "wall_seconds": meta["wall_seconds"],
+        "first_step_seconds": meta.get("first_step_seconds_including_jit"),
         "particles_at_start": meta["particles"]["total"],
         "particle_steps_per_second": meta["particle_steps_per_second_after_first"],
         "dt_bound_counts": meta["dt_bound_counts"],
