@@ -107,6 +107,57 @@ def _scan(position, radius, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y
             offsets[i + 1] = found
 
 
+@njit(parallel=True, cache=True)
+def _candidate_counts(position, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y, cell_start, counts):
+    """counts[i + 1] = the particles in the 3 x 3 cells around particle i, itself included: an
+    upper bound of its neighbours, read off the cell table without a distance (no period)."""
+    n = position.shape[0]
+    for i in prange(n):
+        cx = min(max(int((position[i, 0] - origin_x) / cell_x), 0), cells_x - 1)
+        cy = min(max(int((position[i, 1] - origin_y) / cell_y), 0), cells_y - 1)
+        total = 0
+        for gy in range(max(cy - 1, 0), min(cy + 2, cells_y)):
+            row = gy * cells_x
+            total += cell_start[row + min(cx + 1, cells_x - 1) + 1] - cell_start[row + max(cx - 1, 0)]
+        counts[i + 1] = total
+
+
+@njit(parallel=True, cache=True)
+def _scan_sorted(position, sorted_x, sorted_y, radius, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y,
+                 cell_start, order, slots, buffer, found):
+    """The neighbours of each particle i into buffer[slots[i]:], their number into found[i] (no
+    period). The cells of one row of the 3 x 3 block are consecutive in the cell-sorted
+    coordinates sorted_x, sorted_y (cells numbered row by row, ``_bucket``), so each row is one
+    contiguous run of candidates, read in the order ``_scan`` visits them: the same list."""
+    n = position.shape[0]
+    radius2 = radius * radius
+    for i in prange(n):
+        xi = position[i, 0]
+        yi = position[i, 1]
+        cx = min(max(int((xi - origin_x) / cell_x), 0), cells_x - 1)
+        cy = min(max(int((yi - origin_y) / cell_y), 0), cells_y - 1)
+        write = slots[i]
+        for gy in range(max(cy - 1, 0), min(cy + 2, cells_y)):
+            row = gy * cells_x
+            for k in range(cell_start[row + max(cx - 1, 0)], cell_start[row + min(cx + 1, cells_x - 1) + 1]):
+                dx = sorted_x[k] - xi
+                dy = sorted_y[k] - yi
+                if dx * dx + dy * dy < radius2:
+                    j = order[k]
+                    if j != i:
+                        buffer[write] = j
+                        write += 1
+        found[i + 1] = write - slots[i]
+
+
+@njit(parallel=True, cache=True)
+def _gather_rows(slots, buffer, offsets, neighbours):
+    for i in prange(offsets.shape[0] - 1):
+        start = slots[i]
+        for m in range(offsets[i + 1] - offsets[i]):
+            neighbours[offsets[i] + m] = buffer[start + m]
+
+
 def build(position: np.ndarray, radius: float, period: float = 0.0) -> NeighbourList:
     """All pairs closer than ``radius`` (m) among ``position`` (N, 2); with ``period`` > 0 (m) the
     domain is periodic in x and pairs are found across the seam (at least three cells of the
@@ -130,6 +181,8 @@ def build(position: np.ndarray, radius: float, period: float = 0.0) -> Neighbour
         raise MemoryError(f"neighbour grid of {cells_x} x {cells_y} cells: particles spread over "
                           f"{high[0] - low[0]:.3g} x {high[1] - low[1]:.3g} m")
     cell_start, order = _bucket(position, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, period)
+    if period == 0.0:
+        return _build_sorted(position, radius, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, cell_start, order)
     offsets = np.zeros(n + 1, dtype=np.int64)
     dummy = np.zeros(0, dtype=np.int32)
     _scan(position, radius, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, cell_start, order,
@@ -138,6 +191,39 @@ def build(position: np.ndarray, radius: float, period: float = 0.0) -> Neighbour
     neighbours = np.empty(offsets[-1], dtype=np.int32)
     _scan(position, radius, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, cell_start, order,
           offsets, neighbours, False, period)
+    return NeighbourList(offsets, neighbours, radius, position.copy())
+
+
+_SCRATCH = [np.empty(0, dtype=np.int32)]
+
+
+def _scratch(size: int) -> np.ndarray:
+    """An int32 work array of at least ``size`` entries, kept from one build to the next: the
+    candidate buffer is a few MB, and a fresh one costs its page faults at every rebuild (a
+    third of a rebuild's time at 2 mm). Builds run one at a time (the solver's Python level)."""
+    if _SCRATCH[0].size < size:
+        _SCRATCH[0] = np.empty(int(size * 1.25) + 1024, dtype=np.int32)
+    return _SCRATCH[0]
+
+
+def _build_sorted(position, radius, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y, cell_start,
+                  order) -> NeighbourList:
+    """``build`` without a period: one distance pass over contiguous candidate runs into a buffer
+    sized by the candidate counts, then the rows copied together (the list ``_scan`` gives, in
+    its order, with one distance pass instead of two)."""
+    n = position.shape[0]
+    candidates = np.zeros(n + 1, dtype=np.int64)
+    _candidate_counts(position, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y, cell_start, candidates)
+    slots = np.cumsum(candidates)
+    buffer = _scratch(int(slots[-1]))
+    sorted_x = np.ascontiguousarray(position[order, 0])
+    sorted_y = np.ascontiguousarray(position[order, 1])
+    found = np.zeros(n + 1, dtype=np.int64)
+    _scan_sorted(position, sorted_x, sorted_y, radius, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y,
+                 cell_start, order, slots, buffer, found)
+    offsets = np.cumsum(found)
+    neighbours = np.empty(offsets[-1], dtype=np.int32)
+    _gather_rows(slots, buffer, offsets, neighbours)
     return NeighbourList(offsets, neighbours, radius, position.copy())
 
 

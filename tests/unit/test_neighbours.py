@@ -97,3 +97,26 @@ def test_dropping_particles_leaves_the_list_a_fresh_search_of_the_rest_would_giv
     assert np.array_equal(kept.reference_positions, position[keep])
     assert listed_pairs(kept) == brute_force_pairs(position[keep], radius)
     assert kept.radius == radius
+
+
+def test_the_one_pass_search_lists_the_pairs_in_the_order_of_the_cell_scan():
+    """``build`` without a period scans contiguous runs of cell-sorted coordinates once; the list,
+    order included (the operators' sums follow it), must be the two-pass ``_scan``'s."""
+    rng = np.random.default_rng(4)
+    position = rng.uniform(0.0, 0.3, size=(900, 2))
+    radius = 0.021
+    fast = neighbours.build(position, radius)
+    low = position.min(axis=0)
+    high = position.max(axis=0)
+    cell = radius * (1.0 + 1e-9)
+    cells_x, cells_y = int((high[0] - low[0]) / cell) + 1, int((high[1] - low[1]) / cell) + 1
+    cell_start, order = neighbours._bucket(position, low[0], low[1], cell, cell, cells_x, cells_y, 0.0)
+    offsets = np.zeros(position.shape[0] + 1, dtype=np.int64)
+    neighbours._scan(position, radius, low[0], low[1], cell, cell, cells_x, cells_y, cell_start, order, offsets,
+                     np.zeros(0, dtype=np.int32), True, 0.0)
+    np.cumsum(offsets, out=offsets)
+    listed = np.empty(offsets[-1], dtype=np.int32)
+    neighbours._scan(position, radius, low[0], low[1], cell, cell, cells_x, cells_y, cell_start, order, offsets,
+                     listed, False, 0.0)
+    assert np.array_equal(fast.offsets, offsets)
+    assert np.array_equal(fast.neighbours, listed)
