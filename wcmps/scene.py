@@ -187,7 +187,8 @@ NUMERICS_SCHEMA = {
                                 "window k dt every k-th step and applies the viscous acceleration it gives, "
                                 "(u_solved - u_rhs) / (k dt), as a force on that step and the next k - 1; the "
                                 "acoustic (pressure) step stays at the CFL dt (a multi-rate split; its error is "
-                                "the viscous term's lag, of order k dt)"),
+                                "the viscous term's lag, of order k dt); snapshots between solves show the "
+                                "viscosity and strain rate of the last solve"),
     "wall_friction_sweeps": Key("int", default=1, low=1, high=20,
                                 doc="implicit viscous solves per step where a wall is coulomb: 1 = the wall factors lagged from "
                                     "the start of the step; k > 1 re-evaluates them from the solved velocity and "
