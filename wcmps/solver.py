@@ -666,15 +666,19 @@ def remove_outflow(state: State, c: Constants) -> int:
         state.particles = remove(p, out)
         state.removed_count += count
         keep = ~out
-        # The list and the solve's warm start lose the removed rows rather than being rebuilt
-        # and dropped: at the silo's orifice this happens about every other step.
+        # The list loses the removed rows rather than being rebuilt: at the silo's orifice this
+        # happens about every other step.
         nl = state.neighbour_list
         if nl is not None and nl.offsets.shape[0] == p.count + 1:
             state.neighbour_list = neighbours.without(nl, keep)
         else:
             state.neighbour_list = None
-        if state.viscous_change is not None and state.viscous_change.shape[0] == p.count:
-            state.viscous_change = np.ascontiguousarray(state.viscous_change[keep])
+        # The solve's warm start is dropped on purpose (the next solve starts from its right-hand
+        # side). Kept, it saved 1.5 of 21 CG iterations per silo step, but at the solve's 1e-6
+        # tolerance the warm start's residual error carries from step to step, and the drained
+        # heap of test_granular_heap.py came to rest at 16.5 instead of 17.5 deg (17.4 with it
+        # kept at 1e-8: the cold start is the closer to the converged answer).
+        state.viscous_change = None
         if state.viscous_acceleration is not None and state.viscous_acceleration.shape[0] == p.count:
             state.viscous_acceleration = np.ascontiguousarray(state.viscous_acceleration[keep])
     return count
