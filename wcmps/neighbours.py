@@ -113,7 +113,7 @@ def _candidate_counts(position, origin_x, origin_y, cell_x, cell_y, cells_x, cel
     upper bound of its neighbours, read off the cell table without a distance (no period)."""
     n = position.shape[0]
     for i in prange(n):
-        cx = min(max(int((position[i, 0] - origin_x) / cell_x), 0), cells_x - 1)
+        cx = _cell_x(position[i, 0], origin_x, cell_x, cells_x, 0.0)
         cy = min(max(int((position[i, 1] - origin_y) / cell_y), 0), cells_y - 1)
         total = 0
         for gy in range(max(cy - 1, 0), min(cy + 2, cells_y)):
@@ -134,7 +134,7 @@ def _scan_sorted(position, sorted_x, sorted_y, radius, origin_x, origin_y, cell_
     for i in prange(n):
         xi = position[i, 0]
         yi = position[i, 1]
-        cx = min(max(int((xi - origin_x) / cell_x), 0), cells_x - 1)
+        cx = _cell_x(xi, origin_x, cell_x, cells_x, 0.0)
         cy = min(max(int((yi - origin_y) / cell_y), 0), cells_y - 1)
         write = slots[i]
         for gy in range(max(cy - 1, 0), min(cy + 2, cells_y)):

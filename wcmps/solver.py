@@ -579,8 +579,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         velocity += dt * (acceleration + state.viscous_acceleration[start:])
     else:
         velocity += dt * acceleration
-    if c.implicit_viscosity and c.viscous_substeps == 1:
-        velocity[:] = implicit_solve_warm(state, c, nl, is_fluid, stick, dt, front_back)[start:]
+        if c.implicit_viscosity:
+            velocity[:] = implicit_solve_warm(state, c, nl, is_fluid, stick, dt, front_back)[start:]
     p.position[start:] += dt * velocity
 
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density,
