@@ -6,7 +6,9 @@ windows of the stored 2 mm silo snapshot) and each re / l0, prints as JSON recor
 - the relative RMS error of every operator at lambda_w = 20 l0 (the silo's 40 mm orifice at
   l0 = 2 mm: the scale of its flow);
 - the observed order over lambda_w = 32 -> 64 l0;
-- the mean and RMS of (d/n0) M - I, the factor Eqs. 5 and 15 scale a gradient by.
+- the mean and RMS of (d/n0) M - I, the factor Eqs. 5 and 15 scale a gradient by;
+- the friction a simple shear delivers over the one its law asks for, across vertical and
+  horizontal planes (``operator_orders.shear_transmission``).
 
     python benchmarks/operator_orders.py [--re 2.1 2.5 3.1 4.0] [--out FILE.json]
 """
@@ -50,6 +52,9 @@ def measure(position: np.ndarray, re_over_l0: float) -> dict:
     record.update({f"order_{name}": float(value) for name, value in orders.loc[64].items()})
     record.update({f"moment_{key}": value
                    for key, value in operator_orders.moment_anisotropy(position, L0, re_over_l0, rows).items()})
+    for planes in ("vertical", "horizontal"):
+        record.update({f"shear_{planes}_{key}": value for key, value in
+                       operator_orders.shear_transmission(position, L0, re_over_l0, rows, planes).items()})
     return record
 
 

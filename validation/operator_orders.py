@@ -193,25 +193,29 @@ def observed_orders(errors: pd.DataFrame) -> pd.DataFrame:
     return frame
 
 
-def moment_anisotropy(position: np.ndarray, l0: float, re_over_l0: float, rows: np.ndarray) -> dict:
-    """The mean and RMS over ``rows`` of (d/n0) M_i - I, M_i = sum_j r_ij r_ij^T W_ij / r_ij^2: the
-    factor by which Eq. 5 and Eq. 15 scale a gradient (I on the lattice). A mean different from
-    0 is a bias of the operators over the region (e.g. a fabric aligned by the shear), not noise."""
+def moment_factors(position: np.ndarray, l0: float, re_over_l0: float) -> np.ndarray:
+    """(d/n0) M_i - I per particle (N, 3: xx, yy, xy), M_i = sum_j r_ij r_ij^T W_ij / r_ij^2: the
+    factor by which Eq. 5 and Eq. 15 scale a gradient, less the identity (0 on the lattice)."""
     re = re_over_l0 * l0
     n0 = lattice_constants(l0, re, DIMENSION).n0
     n = position.shape[0]
     nl = neighbours.build(position, re)
     factor = np.zeros((n, 3))
-    for column, field in enumerate(("x", "y")):
-        out = np.zeros((n, 2))
-        # the gradient of the linear field x (or y) is (d/n0) M e_x (or e_y): one column of M
-        operators.gradient(position, np.ascontiguousarray(position[:, column]), nl.offsets, nl.neighbours, re, n0,
-                           DIMENSION, 0, n, out)
-        if field == "x":
-            factor[:, 0], factor[:, 2] = out[:, 0] - 1.0, out[:, 1]
-        else:
-            factor[:, 1] = out[:, 1] - 1.0
-    chosen = factor[rows]
+    out = np.zeros((n, 2))
+    # Eq. 5's gradient of the linear field x is (d/n0) M e_x, of y (d/n0) M e_y: the columns of M
+    operators.gradient(position, np.ascontiguousarray(position[:, 0]), nl.offsets, nl.neighbours, re, n0, DIMENSION,
+                       0, n, out)
+    factor[:, 0], factor[:, 2] = out[:, 0] - 1.0, out[:, 1]
+    operators.gradient(position, np.ascontiguousarray(position[:, 1]), nl.offsets, nl.neighbours, re, n0, DIMENSION,
+                       0, n, out)
+    factor[:, 1] = out[:, 1] - 1.0
+    return factor
+
+
+def moment_anisotropy(position: np.ndarray, l0: float, re_over_l0: float, rows: np.ndarray) -> dict:
+    """The mean and RMS over ``rows`` of ``moment_factors``. A mean different from 0 is a bias of
+    the operators over the region (a fabric aligned by the flow), not noise."""
+    chosen = moment_factors(position, l0, re_over_l0)[rows]
     return {"mean_xx": float(chosen[:, 0].mean()), "mean_yy": float(chosen[:, 1].mean()),
             "mean_xy": float(chosen[:, 2].mean()), "rms": float(np.sqrt(np.mean(chosen ** 2)))}
 
@@ -237,3 +241,48 @@ def silo_windows(vtu_file, windows=SILO_WINDOWS) -> pd.DataFrame:
         frames.append(pd.DataFrame({"window": name, "x_m": position[keep, 0].round(7), "y_m": position[keep, 1].round(7),
                                     "v_x_m_per_s": velocity[keep, 0].round(5), "v_y_m_per_s": velocity[keep, 1].round(5)}))
     return pd.concat(frames, ignore_index=True)
+
+
+def shear_transmission(position: np.ndarray, l0: float, re_over_l0: float, rows: np.ndarray,
+                       planes: str = "vertical", count: int = 7) -> dict:
+    """What the viscous term transmits in a simple shear, against what the rheology is told.
+
+    The shear u = (0, x) (planes = "vertical": v_y varies across x, the shear of a silo's
+    channel and of a side wall's layer) or u = (y, 0) ("horizontal"), unit rate, mu = 1 Pa s:
+    - ``strain_rate``: the mean of 2||E|| over ``rows`` by Eq. 15, which the rheology uses to set
+      mu = tau(gamma_dot) / gamma_dot (1 on the lattice), and ``corrected_strain_rate`` by the
+      corrected operator (1 on any set);
+    - ``laplacian_stress``: the shear stress Eq. 18 carries through ``count`` planes across the
+      rows, per unit length: V / L sum_{i on the far side, j on the near side} 4d/(lambda n0)
+      mu/2 (u_i - u_j) W_ij, V = l0^2 (1 on the lattice, sum_j W r^2 = lambda n0 by Eq. 8);
+    - ``delivered``: laplacian_stress / strain_rate, the friction the material has over the one
+      its law asks for (a granular mu = mu(I) p / gamma_dot transmits delivered x mu(I) p).
+    position (N, 2) m; rows: the evaluated particles (``evaluated_rows``)."""
+    re = re_over_l0 * l0
+    constants = lattice_constants(l0, re, DIMENSION)
+    n = position.shape[0]
+    across, along = (0, 1) if planes == "vertical" else (1, 0)
+    velocity = np.zeros((n, 2))
+    velocity[:, along] = position[:, across]
+    nl = neighbours.build(position, re)
+    tensor, magnitude = np.zeros((n, 3)), np.zeros(n)
+    rates = {}
+    for name, corrected in (("strain_rate", False), ("corrected_strain_rate", True)):
+        operators.strain_rate(position, velocity, np.ones(n, dtype=bool), np.zeros((n, 5)), np.ones((n, 2)), 1.0,
+                              nl.offsets, nl.neighbours, re, constants.n0, DIMENSION, 0, n, tensor, magnitude, 0.0,
+                              corrected)
+        rates[name] = float(2.0 * magnitude[rows].mean())
+    first = np.repeat(np.arange(n), np.diff(nl.offsets))
+    second = nl.neighbours.astype(np.int64)
+    distance = np.hypot(*(position[second] - position[first]).T)
+    weight = np.where(distance < re, (1.0 - np.minimum(distance, re) / re) ** 3, 0.0)
+    scale = 4.0 * DIMENSION / (constants.laplacian_lambda * constants.n0)
+    low, high = position[rows].min(axis=0), position[rows].max(axis=0)
+    inside_band = (position[first, along] >= low[along]) & (position[first, along] < high[along])
+    stresses = []
+    for plane in np.linspace(low[across], high[across], count):
+        crossing = inside_band & (position[first, across] > plane) & (position[second, across] <= plane)
+        pair_force = scale * 0.5 * weight[crossing] * (velocity[first[crossing], along] - velocity[second[crossing], along])
+        stresses.append(l0 * l0 * pair_force.sum() / (high[along] - low[along]))
+    stress = float(np.mean(stresses))
+    return {**rates, "laplacian_stress": stress, "delivered": stress / rates["strain_rate"]}

@@ -79,3 +79,24 @@ def test_orders_on_a_silo_snapshot(window):
     position, rows = snapshot_window(window)
     assert rows.size >= 300, rows.size  # enough particles for a stable RMS
     assert_disordered_orders(*finest_orders(position, rows))
+
+
+def test_shear_transmission_is_exact_on_the_lattice():
+    position = lattice(60, 60, L0)
+    rows = operator_orders.evaluated_rows(position, L0, RE_OVER_L0)
+    for planes in ("vertical", "horizontal"):
+        measured = operator_orders.shear_transmission(position, L0, RE_OVER_L0, rows, planes)
+        assert measured == pytest.approx({"strain_rate": 1.0, "corrected_strain_rate": 1.0,
+                                          "laplacian_stress": 1.0, "delivered": 1.0}, rel=1e-9), measured
+
+
+def test_eq15_shear_rate_on_a_snapshot_is_the_moment_matrix():
+    """For u = (0, x) Eq. 15 gives E_xy = (d/n0) M_xx / 2 and E_yy = (d/n0) M_xy, so its 2||E||
+    is sqrt(M'_xx^2 + 2 M'_xy^2), M' = (d/n0) M: the shear-rate bias of a stored flow is its
+    moment matrix, the same sums computed two ways (round-off)."""
+    position, rows = snapshot_window("flowing")
+    measured = operator_orders.shear_transmission(position, L0, RE_OVER_L0, rows, "vertical")
+    factor = operator_orders.moment_factors(position, L0, RE_OVER_L0)[rows]
+    expected = np.mean(np.sqrt((1.0 + factor[:, 0]) ** 2 + 2.0 * factor[:, 2] ** 2))
+    assert measured["strain_rate"] == pytest.approx(expected, rel=1e-9)
+    assert measured["corrected_strain_rate"] == pytest.approx(1.0, rel=1e-9)
