@@ -155,7 +155,9 @@ RHEOLOGY_VARIANTS = {
 # "stress" the viscous force as the divergence of each particle's own stress with its hourglass
 # term (numerics.viscous_form, wcmps.stress_divergence), without and with the shifting;
 # "corrected_pressure" the pressure gradient renormalised by each particle's moment matrix
-# (numerics.pressure_gradient_operator; issue 11: it narrows the kernel-radius spread of the rate).
+# (numerics.pressure_gradient_operator; issue 11: it narrows the kernel-radius spread of the rate);
+# "symmetric_pressure" Eq. 5 with p_j + p_i (every pair repels by the sum of its pressures; the
+# variant METHOD.md section 3 names), with and without the corrected strain rate.
 SHIFTING = {"numerics.particle_shifting": "fickian", "numerics.shifting_coefficient": 0.5}
 OPERATOR_VARIANTS = {
     "mps": {},
@@ -167,6 +169,9 @@ OPERATOR_VARIANTS = {
     "stress": {"numerics.viscous_form": "stress", "numerics.front_back_friction": "split_step"},
     "stress_shifted": {"numerics.viscous_form": "stress", "numerics.front_back_friction": "split_step", **SHIFTING},
     "corrected_pressure": {"numerics.pressure_gradient_operator": "corrected"},
+    "symmetric_pressure": {"numerics.pressure_gradient_operator": "symmetric"},
+    "symmetric_corrected": {"numerics.pressure_gradient_operator": "symmetric",
+                            "numerics.strain_rate_operator": "corrected"},
 }
 
 

@@ -85,7 +85,7 @@ MOMENT_DETERMINANT_FLOOR = 0.01
 
 @njit(parallel=True, cache=True)
 def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension, start, stop, out, period=0.0,
-                      corrected=False):
+                      corrected=False, symmetric=False):
     """Eq. 5 with the minimum-pressure variant of Koshizuka & Oka (1996):
 
         <grad p>_i = d/n0 sum_j (p_j - p_min,i) r_ij / |r_ij|^2 W_ij,
@@ -107,6 +107,18 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
     neighbourhoods, e.g. any affinely deformed lattice), the p_min shift remaining on a
     disordered set. Falls back to d/n0 where det M is below MOMENT_DETERMINANT_FLOOR of the
     lattice's (particles with few neighbours on one side).
+
+    ``symmetric`` (numerics.pressure_gradient_operator = "symmetric"; METHOD.md section 3 names
+    it): p_j + p_i in place of p_j - p_min,i, d/n0 sum_j (p_j + p_i) e_ij, the MPS form of SPH's
+    symmetric pressure term. It equals Eq. 5 on a centrally symmetric neighbourhood too (the
+    extra term 2 p_i sum_j e_ij vanishes there), but every pair repels by p_i + p_j, not by
+    p_j - p_min,i: two neighbours at the same pressure push each other apart, where under p_min
+    they exert no force on each other at all. Why it exists: under p_min, particles of equal
+    pressure can close up freely, and in the silo's shear zones they line up in chains 0.5-0.8 l0
+    apart along the flow (validation.operator_orders, the stored 2 mm snapshot), which biases
+    Eq. 15's shear rate by the arrangement's moment matrix (x 0.74 to x 1.14). Its price: on a
+    disordered set the extra term is a force of order p / l0 times the disorder, which pushes the
+    particles back towards arrangements where sum_j e_ij = 0; it is not a consistent gradient.
     """
     for i in prange(start, stop):
         lowest = pressure[i]
@@ -136,8 +148,9 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
                     mxx += dx * dx * f
                     mxy += dx * dy * f
                     myy += dy * dy * f
-        gx = px - lowest * ex
-        gy = py - lowest * ey
+        shift = -pressure[i] if symmetric else lowest  # the pressure subtracted from every p_j
+        gx = px - shift * ex
+        gy = py - shift * ey
         lattice = n0 / dimension
         determinant = mxx * myy - mxy * mxy
         if corrected and determinant > MOMENT_DETERMINANT_FLOOR * lattice * lattice:

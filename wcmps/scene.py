@@ -206,12 +206,13 @@ NUMERICS_SCHEMA = {
                                     "for a linear field on the lattice only); corrected = renormalised by each "
                                     "particle's own moment matrix sum r r W / r^2, exact for a linear field on "
                                     "any particle set (Randles & Libersky 1996; Khayyer & Gotoh's corrective matrix)"),
-    "pressure_gradient_operator": Key("str", default="mps", choices=("mps", "corrected"),
+    "pressure_gradient_operator": Key("str", default="mps", choices=("mps", "corrected", "symmetric"),
                                       doc="the pressure gradient: mps = Eq. 5 with p_min (normalised by n0/d); "
                                           "corrected = renormalised by each particle's moment matrix "
                                           "sum r r W / r^2 (Khayyer & Gotoh 2011), exact for a linear pressure "
                                           "on any centrally symmetric arrangement, e.g. a compressed or sheared "
-                                          "lattice (wcmps.operators.pressure_gradient)"),
+                                          "lattice; symmetric = Eq. 5 with p_j + p_i, every pair repelling by the "
+                                          "sum of its pressures (wcmps.operators.pressure_gradient)"),
     "viscous_form": Key("str", default="laplacian", choices=("laplacian", "stress"),
                         doc="the viscous force: laplacian = Eq. 18, sum_j c_ij (u_j - u_i) with a pair viscosity "
                             "(div(mu grad u)); stress = the divergence of each particle's own stress 2 mu_i dev E_i, "

@@ -70,6 +70,7 @@ class Constants:
     wall_friction_tolerance: float = 1e-3  # numerics.wall_friction_tolerance
     corrected_strain_rate: bool = False  # numerics.strain_rate_operator = "corrected"
     corrected_pressure_gradient: bool = False  # numerics.pressure_gradient_operator = "corrected"
+    symmetric_pressure_gradient: bool = False  # numerics.pressure_gradient_operator = "symmetric"
     coarse_cell: float = 0.0  # m, the cells of numerics.viscous_preconditioner = "two_level"; 0 = Jacobi
     shifting_coefficient: float = 0.0  # A of numerics.particle_shifting = "fickian"; 0 = no shifting
     period: float = 0.0  # m, the x period of a geometry.periodic scene (its width); 0 = not periodic
@@ -113,6 +114,7 @@ class Constants:
             period=scene.geometry.width if scene.geometry.periodic else 0.0,
             corrected_strain_rate=num.strain_rate_operator == "corrected",
             corrected_pressure_gradient=num.pressure_gradient_operator == "corrected",
+            symmetric_pressure_gradient=num.pressure_gradient_operator == "symmetric",
             coarse_cell=num.coarse_cell_over_re * num.re if num.viscous_preconditioner == "two_level" else 0.0,
             shifting_coefficient=num.shifting_coefficient if num.particle_shifting == "fickian" else 0.0,
             stress_form=num.viscous_form == "stress", hourglass_coefficient=num.hourglass_coefficient,
@@ -331,9 +333,11 @@ def wall_stick(state: State, c: Constants, nl: neighbours.NeighbourList, is_flui
 def pressure_gradient(p: Particles, c: Constants, nl: neighbours.NeighbourList, out: np.ndarray) -> None:
     """grad p (Pa/m) of the fluid particles into out (N, 2): Eq. 5 with p_min
     (``operators.pressure_gradient``; renormalised with numerics.pressure_gradient_operator =
-    "corrected"), as the predictor and the corrector of ``step`` use it."""
+    "corrected", with p_j + p_i for "symmetric"), as the predictor and the corrector of ``step``
+    use it."""
     operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION,
-                                p.first_fluid, p.count, out, c.period, c.corrected_pressure_gradient)
+                                p.first_fluid, p.count, out, c.period, c.corrected_pressure_gradient,
+                                c.symmetric_pressure_gradient)
 
 
 def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool,

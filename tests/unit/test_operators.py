@@ -85,6 +85,35 @@ def test_pressure_gradient_variant_equals_eq5_on_a_symmetric_neighbourhood():
     assert np.allclose(out[interior], [0.0, 50.0], rtol=1e-9, atol=1e-9)
 
 
+def test_symmetric_pressure_gradient_equals_eq5_on_the_lattice_and_repels_equal_pressures():
+    """numerics.pressure_gradient_operator = "symmetric": d/n0 sum (p_j + p_i) e_ij is Eq. 5 where
+    sum_j e_ij = 0 (the lattice interior); on a particle whose neighbours all have its pressure
+    and crowd on one side (+x), p_min gives no force and the symmetric form the gradient
+    2 p d/n0 sum e_ij, pointing to the crowd (so the force -grad p / rho pushes it away)."""
+    position, nl, interior = setup_lattice()
+    n = position.shape[0]
+    n0 = lattice_constants(L0, RE).n0
+    pressure = 1000.0 + 50.0 * position[:, 1]
+    out = np.zeros((n, 2))
+    operators.pressure_gradient(position, pressure, nl.offsets, nl.neighbours, RE, n0, 2, 0, n, out, 0.0, False, True)
+    # round-off: 2 p_i sum_j e_ij cancels terms of p / l0 ~ 5e5 Pa/m to 1e-16 each, over ~30 pairs
+    assert np.allclose(out[interior], [0.0, 50.0], rtol=1e-9, atol=1e-6)
+    crowd = np.array([[0.0, 0.0], [0.6 * L0, 0.0], [0.5 * L0, 0.4 * L0], [0.5 * L0, -0.4 * L0], [-L0, 0.0]])
+    crowd_list = neighbours.build(crowd, RE)
+    equal = np.full(crowd.shape[0], 800.0)
+    offsets = crowd[1:] - crowd[0]
+    distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    kernel = np.array([weight(r, RE) for r in distance])
+    e_sum = (offsets * (kernel / distance**2)[:, None]).sum(axis=0)
+    expected = {False: np.zeros(2), True: 2.0 * 800.0 * 2 / n0 * e_sum}
+    for symmetric in (False, True):
+        out = np.zeros((crowd.shape[0], 2))
+        operators.pressure_gradient(crowd, equal, crowd_list.offsets, crowd_list.neighbours, RE, n0, 2, 0, 1, out,
+                                    0.0, False, symmetric)
+        assert np.allclose(out[0], expected[symmetric], rtol=1e-9, atol=1e-6), (symmetric, out[0])
+    assert expected[True][0] > 0.0  # the crowd is on the +x side
+
+
 def _pressure_gradient(position, pressure, nl, corrected):
     n = position.shape[0]
     out = np.zeros((n, 2))
