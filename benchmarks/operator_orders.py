@@ -5,7 +5,7 @@ For each particle set (the square lattice, the lattice jittered by +-0.1 and +-0
 windows of the stored 2 mm silo snapshot) and each re / l0, prints as JSON records:
 - the relative RMS error of every operator at lambda_w = 20 l0 (the silo's 40 mm orifice at
   l0 = 2 mm: the scale of its flow);
-- the observed order over lambda_w = 32 -> 64 l0;
+- the observed order over lambda_w = 64 -> 128 l0 (as tests/verification/test_operator_orders.py);
 - the mean and RMS of (d/n0) M - I, the factor Eqs. 5 and 15 scale a gradient by;
 - the friction a simple shear delivers over the one its law asks for, across vertical and
   horizontal planes (``operator_orders.shear_transmission``).
@@ -42,14 +42,14 @@ def particle_sets() -> dict:
 
 
 def measure(position: np.ndarray, re_over_l0: float) -> dict:
-    """One set at one radius: errors at 20 l0, orders at 64 l0, the moment factor."""
+    """One set at one radius: errors at 20 l0, orders at 128 l0, the moment factor, the shears."""
     # the same evaluated rows at every radius: those free of the edge for the largest kernel, 4 l0
     rows = operator_orders.evaluated_rows(position, L0, 4.0)
-    errors = operator_orders.error_table(position, L0, re_over_l0, (20, 32, 64), rows)
-    orders = operator_orders.observed_orders(errors.loc[[32, 64]])
+    errors = operator_orders.error_table(position, L0, re_over_l0, (20, 64, 128), rows)
+    orders = operator_orders.observed_orders(errors.loc[[64, 128]])
     record = {"re_over_l0": re_over_l0, "evaluated": int(rows.size)}
     record.update({f"error_20l0_{name}": float(value) for name, value in errors.loc[20].items()})
-    record.update({f"order_{name}": float(value) for name, value in orders.loc[64].items()})
+    record.update({f"order_{name}": float(value) for name, value in orders.loc[128].items()})
     record.update({f"moment_{key}": value
                    for key, value in operator_orders.moment_anisotropy(position, L0, re_over_l0, rows).items()})
     for planes in ("vertical", "horizontal"):

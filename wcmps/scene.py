@@ -93,6 +93,12 @@ SETTLING_SCHEMA = {
                           doc="settled when the mean kinetic energy per unit mass falls below this"),
     "check_interval": Key("float", default=0.01, low=0.0, low_open=True, unit="s",
                           doc="how often the settling criterion is evaluated"),
+    "wall_friction": Key("str", default="on", choices=("on", "off"),
+                         doc="off: the walls are frictionless while the fill settles (coulomb walls slip "
+                             "freely, the front/back walls carry nothing) and take their friction when the "
+                             "orifice opens, so that the fill starts on the bed as a poured and relaxed one "
+                             "does (the DEM reference's walls carry 0.25 % of its weight at rest); on: "
+                             "the scene's walls throughout, so the settled fill hangs on them (Janssen)"),
 }
 
 BLOCK_SCHEMA = {
@@ -343,6 +349,7 @@ class Settling:
     max_time: float
     kinetic_energy: float
     check_interval: float
+    wall_friction: str = "on"
 
 
 @dataclass(frozen=True)

@@ -238,6 +238,8 @@ class Driver:
         unit mass is below the threshold (checked every check_interval) or max_time has passed;
         then reset the clock so that the discharge starts at t = 0."""
         settling, state, c = self.scene.settling, self.state, self.constants
+        if settling.wall_friction == "off":
+            c = c.without_wall_friction()
         progress = Progress(settling.max_time, label=f"{self.scene.name} settling ", enabled=self.show_progress)
         history = self.settling_history
 

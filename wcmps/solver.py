@@ -8,6 +8,8 @@ its wall condition, ``wcmps.boundaries``).
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import time as wallclock
 from dataclasses import dataclass, field
@@ -82,6 +84,7 @@ class Constants:
     front_back_sweep_tolerance: float = 1e-6  # numerics.front_back_sweep_tolerance
     dilatancy: rheology.Dilatancy | None = None  # material.dilatancy = "linear"; None = packing stays 1
     viscous_substeps: int = 1  # numerics.viscous_substeps: steps per implicit viscous solve
+    frictionless_walls: bool = False  # coulomb walls slip freely (settling.wall_friction = "off" while settling)
 
     @staticmethod
     def from_scene(scene: Scene) -> "Constants":
@@ -124,6 +127,11 @@ class Constants:
             dilatancy=rheology.dilatancy_of(scene.material.density, scene.material.parameters),
             viscous_substeps=_viscous_substeps(scene),
         )
+
+    def without_wall_friction(self) -> "Constants":
+        """These constants with frictionless walls: coulomb walls slip freely and the front and back
+        walls carry nothing (settling.wall_friction = "off", for the settling stage)."""
+        return dataclasses.replace(self, frictionless_walls=True, front_back_coefficient=0.0)
 
     @property
     def viscous_scale(self) -> float:
@@ -319,8 +327,8 @@ def wall_stick(state: State, c: Constants, nl: neighbours.NeighbourList, is_flui
     further sweep of ``wall_friction_sweeps``); all ones when no wall is coulomb (no_slip and
     free_slip need no factor) and on the first step (the wall starts stuck)."""
     p = state.particles
-    if c.coulomb_walls and c.wall_friction_split:
-        return np.zeros((p.count, 2))  # free slip in the solve; the friction is a split step after it
+    if c.coulomb_walls and (c.wall_friction_split or c.frictionless_walls):
+        return np.zeros((p.count, 2))  # free slip in the solve; the friction (if any) is a split step after it
     stick = np.ones((p.count, 2))
     if c.coulomb_walls and state.step > 0:
         boundaries.coulomb_stick(p.position, p.velocity if velocity is None else velocity, p.viscosity, p.pressure,
@@ -600,7 +608,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         correction = (-c.alpha * dt / c.rho0) * grad[start:]
         velocity += correction
         p.position[start:] += dt * correction
-    if c.coulomb_walls and c.wall_friction_split:
+    if c.coulomb_walls and c.wall_friction_split and not c.frictionless_walls:
         boundaries.coulomb_split_step(p.position, p.velocity, p.pressure, is_fluid, p.wall_frame, nl.offsets,
                                       nl.neighbours, c.re, c.wall_area_norm, c.rho0, dt, start, stop, c.period)
     if c.front_back_coefficient > 0 and not c.front_back_implicit:
