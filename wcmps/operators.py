@@ -116,9 +116,11 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
     they exert no force on each other at all. Why it exists: under p_min, particles of equal
     pressure can close up freely, and in the silo's shear zones they line up in chains 0.5-0.8 l0
     apart along the flow (validation.operator_orders, the stored 2 mm snapshot), which biases
-    Eq. 15's shear rate by the arrangement's moment matrix (x 0.74 to x 1.14). Its price: on a
-    disordered set the extra term is a force of order p / l0 times the disorder, which pushes the
-    particles back towards arrangements where sum_j e_ij = 0; it is not a consistent gradient.
+    Eq. 15's shear rate by the arrangement's moment matrix (x 0.72 to x 1.16 at re = 3.1 l0). Its
+    price: on a disordered set the extra term is a force of order p / l0 times the disorder, which
+    pushes the particles back towards arrangements where sum_j e_ij = 0; it is not a consistent
+    gradient. Measured at 2 mm (benchmarks/measured/session17_2026-12-22.md): it thins the
+    channel's chains a little and leaves those beside the walls, and the silo drains 5 % faster.
     """
     for i in prange(start, stop):
         lowest = pressure[i]

@@ -8,11 +8,9 @@ its wall condition, ``wcmps.boundaries``).
 
 from __future__ import annotations
 
-import dataclasses
-
 import math
 import time as wallclock
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -131,7 +129,7 @@ class Constants:
     def without_wall_friction(self) -> "Constants":
         """These constants with frictionless walls: coulomb walls slip freely and the front and back
         walls carry nothing (settling.wall_friction = "off", for the settling stage)."""
-        return dataclasses.replace(self, frictionless_walls=True, front_back_coefficient=0.0)
+        return replace(self, frictionless_walls=True, front_back_coefficient=0.0)
 
     @property
     def viscous_scale(self) -> float:
