@@ -3,12 +3,13 @@
 Each operator of the solver is applied, on a given particle set, to a smooth analytic field, a
 plane wave of wavelength lambda_w (m),
 
-    f = sin(phase),  u = (sin(phase), cos(phase)),  phase = k.x + 0.3,  k = (2 pi / lambda_w) (cos 0.4, sin 0.4),
+    f = sin(phase),  u = (sin(phase), cos(phase)),  phase = k.x + c,  k = (2 pi / lambda_w) (cos a, sin a)
 
-and its result is compared with the exact derivative at the particles that have a whole kernel
-support inside the set. Refining l0 at a fixed particle arrangement is the same as lengthening
-lambda_w at a fixed l0, so the error e(l0 / lambda_w) measured over lambda_w = 16, 32, 64 l0
-gives the observed order p, e ~ (l0 / lambda_w)^p: p = log2(e(lambda_w) / e(2 lambda_w)).
+(eight waves: four directions a, two phases c; WAVES), and its result is compared with the exact
+derivative at the particles whose kernel supports lie inside the set (``evaluated_rows``).
+Refining l0 at a fixed particle arrangement is the same as lengthening lambda_w at a fixed l0,
+so the error e(l0 / lambda_w) at successive wavelengths (the test: 32, 64, 128 l0) gives the
+observed order p, e ~ (l0 / lambda_w)^p: p = log2(e(lambda_w) / e(2 lambda_w)).
 
 What Taylor expansion about particle i predicts (r_ij = x_j - x_i, W_ij the kernel, d = 2):
 - On the square lattice every odd moment sum_j r_ij (...) W_ij vanishes, so every operator is
