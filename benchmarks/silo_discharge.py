@@ -18,7 +18,8 @@ does when --threads is not given.
 --baseline REV first runs the same benchmark, with the same options, on the code of git revision
 REV (exported to a scratch folder, its own copy of this script), then on the current code, one
 after the other in this invocation, and prints both with the ratio of their wall times after the
-first step (the first step includes the JIT compile, which the exported copy pays afresh).
+first step (the first step includes the JIT compile, which the exported copy pays afresh). With
+--baseline, --out is ignored: each of the two runs writes to a scratch folder of its own.
 """
 
 from __future__ import annotations
@@ -98,6 +99,21 @@ def after_first_step(figures: dict) -> float:
     return figures["wall_seconds"] - (figures.get("first_step_seconds") or 0.0)
 
 
+def without_options(arguments: list[str], names: tuple[str, ...]) -> list[str]:
+    """arguments less each option of ``names`` and its value (``--out DIR`` or ``--out=DIR``):
+    the baseline and the current run each write to a scratch folder of their own, since one
+    --out cannot hold two runs (the second would refuse the folder the first filled)."""
+    kept, skip = [], False
+    for argument in arguments:
+        if skip:
+            skip = False
+        elif argument in names:
+            skip = True
+        elif not argument.startswith(tuple(name + "=" for name in names)):
+            kept.append(argument)
+    return kept
+
+
 def compare_with(revision: str, arguments: list[str]) -> None:
     """Run the benchmark on ``revision`` (git archive into a scratch folder), then on this tree;
     print both and the wall-time ratio."""
@@ -137,7 +153,7 @@ def main() -> None:
                         help="also run this benchmark on git revision REV first, and print the ratio")
     args = parser.parse_args()
     if args.baseline:
-        compare_with(args.baseline, [a for a in sys.argv[1:] if a not in ("--baseline", args.baseline)])
+        compare_with(args.baseline, without_options(sys.argv[1:], ("--baseline", "--out")))
         return
     if args.threads:
         numba.set_num_threads(args.threads)
