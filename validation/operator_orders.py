@@ -44,6 +44,7 @@ import pandas as pd
 from wcmps import neighbours, operators
 from wcmps import stress_divergence
 from wcmps.kernel import lattice_constants
+from wcmps.kernel import weight as kernel_weight
 from wcmps.particles import FLUID
 
 DIMENSION = 2
@@ -153,21 +154,18 @@ class OperatorSet:
         return {name: math.sqrt(squared[name] / exact_squared[name]) for name in OPERATORS}
 
 
-def inside(position: np.ndarray, margin: float, box=None) -> np.ndarray:
-    """The rows of position (N, 2) m at least ``margin`` m inside box ((x0, x1), (y0, y1)), by
-    default the set's bounding box: where an operator sees a whole kernel support."""
-    if box is None:
-        low, high = position.min(axis=0), position.max(axis=0)
-    else:
-        low, high = np.array([box[0][0], box[1][0]]), np.array([box[0][1], box[1][1]])
+def inside(position: np.ndarray, margin: float) -> np.ndarray:
+    """The rows of position (N, 2) m at least ``margin`` m inside the set's bounding box: where
+    an operator sees a whole kernel support."""
+    low, high = position.min(axis=0), position.max(axis=0)
     return np.flatnonzero(np.all((position > low + margin) & (position < high - margin), axis=1))
 
 
-def evaluated_rows(position: np.ndarray, l0: float, re_over_l0: float, box=None) -> np.ndarray:
-    """The particles more than 2 re + l0 inside the set (or box): the stress form is a two-pass
+def evaluated_rows(position: np.ndarray, l0: float, re_over_l0: float) -> np.ndarray:
+    """The particles more than 2 re + l0 inside the set: the stress form is a two-pass
     operator (the gradients of the neighbours j, each with its own kernel support), so its value
     at i is free of the set's edge only there."""
-    return inside(position, (2.0 * re_over_l0 + 1.0) * l0, box)
+    return inside(position, (2.0 * re_over_l0 + 1.0) * l0)
 
 
 def error_table(position: np.ndarray, l0: float, re_over_l0: float, wavelengths_l0=(16, 32, 64),
@@ -276,14 +274,14 @@ def shear_transmission(position: np.ndarray, l0: float, re_over_l0: float, rows:
     first = np.repeat(np.arange(n), np.diff(nl.offsets))
     second = nl.neighbours.astype(np.int64)
     distance = np.hypot(*(position[second] - position[first]).T)
-    weight = np.where(distance < re, (1.0 - np.minimum(distance, re) / re) ** 3, 0.0)
+    pair_weight = np.array([kernel_weight(r, re) for r in distance])  # Eq. 4, the solver's own kernel
     scale = 4.0 * DIMENSION / (constants.laplacian_lambda * constants.n0)
     low, high = position[rows].min(axis=0), position[rows].max(axis=0)
     inside_band = (position[first, along] >= low[along]) & (position[first, along] < high[along])
     stresses = []
     for plane in np.linspace(low[across], high[across], count):
         crossing = inside_band & (position[first, across] > plane) & (position[second, across] <= plane)
-        pair_force = scale * 0.5 * weight[crossing] * (velocity[first[crossing], along] - velocity[second[crossing], along])
+        pair_force = scale * 0.5 * pair_weight[crossing] * (velocity[first[crossing], along] - velocity[second[crossing], along])
         stresses.append(l0 * l0 * pair_force.sum() / (high[along] - low[along]))
     stress = float(np.mean(stresses))
     return {**rates, "laplacian_stress": stress, "delivered": stress / rates["strain_rate"]}
