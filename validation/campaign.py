@@ -784,6 +784,11 @@ def run_campaign(cases: list[Case], reference_dir: str | Path = DEFAULT_REFERENC
         plan = replace(plan, velocity_window_times=window_times(
             reference.times, velocity_window, end_time, [scene.numerics.output_interval for scene in scenes.values()],
             plan.time_tolerance))
+    if plan.orifice is not None:  # the wall-zone series needs the orifice to bound its channel
+        written = window_times(reference.times, (0.0, end_time), end_time,
+                               [scene.numerics.output_interval for scene in scenes.values()], plan.time_tolerance)
+        # every time after the opening both codes wrote (the settled fill at t = 0 does not move)
+        plan = replace(plan, wall_zone_times=tuple(t for t in written if t > plan.time_tolerance))
     for name, scene in scenes.items():
         check_times(plan, end_times[name], scene.numerics.output_interval, reference)
     window = obs.steady_window(min(end_time, float(reference.discharge.time[-1])), plan.steady_start, plan.steady_end)
@@ -1054,6 +1059,42 @@ def orifice_summary(reference_folder: Path, cases: Sequence[tuple[str, str, Path
     return rows
 
 
+WALL_ZONE_SUMMARY_COLUMNS = ("case", "setting", "window_start_s", "window_end_s", "wall_speed_m_per_s",
+                             "channel_speed_m_per_s", "ratio", "wall_speed_over_dem", "stall_time_s")
+
+
+def _mean_wall_zone(folder: Path, window: tuple[float, float]) -> dict | None:
+    """The wall-zone and channel speeds of an observables folder averaged over the times in
+    ``window`` (s), their ratio, and the stall time over its whole series
+    (``observables.stall_time`` at ``observables.STALL_RATIO``); None when the folder has no series."""
+    speeds = obs.read_wall_zones(folder)
+    inside = [s for s in speeds if window[0] - obs.TIME_TOLERANCE <= s.time <= window[1] + obs.TIME_TOLERANCE]
+    if not inside:
+        return None
+    wall = float(np.mean([s.wall_speed for s in inside]))
+    channel = float(np.mean([s.channel_speed for s in inside]))
+    return {"window_start_s": inside[0].time, "window_end_s": inside[-1].time, "wall_speed_m_per_s": wall,
+            "channel_speed_m_per_s": channel, "ratio": wall / channel if channel else math.nan,
+            "stall_time_s": obs.stall_time(speeds, obs.STALL_RATIO)}
+
+
+def wall_zone_summary(reference_folder: Path, cases: Sequence[tuple[str, str, Path]],
+                      window: tuple[float, float]) -> list[dict]:
+    """One row per code (the DEM first): the wall-zone speed, the channel's and their ratio,
+    averaged over ``window`` (the time-mean profiles' window, s), the wall-zone speed over the
+    DEM's, and when the wall zones stop (NaN: they do not, within the run)."""
+    reference = _mean_wall_zone(reference_folder, window)
+    if reference is None:
+        return []
+    rows = [{"case": "DEM reference", "setting": "", **reference, "wall_speed_over_dem": 1.0}]
+    for name, setting, folder in cases:
+        section = _mean_wall_zone(folder, window)
+        if section is not None:
+            rows.append({"case": name, "setting": setting, **section,
+                         "wall_speed_over_dem": section["wall_speed_m_per_s"] / reference["wall_speed_m_per_s"]})
+    return rows
+
+
 def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list[CaseOutcome],
                         context: dict) -> list[dict]:
     """Everything the report shows, as files in ``folder``: the observables (data/), the scores
@@ -1091,6 +1132,12 @@ def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list
     orifice_rows = orifice_summary(reference_folder, observed_cases)
     if orifice_rows:
         _write_table(folder / "orifice.csv", ORIFICE_SUMMARY_COLUMNS, orifice_rows)
+    plan = context.get("plan") or {}
+    mean_times = plan.get("velocity_window_times") or plan.get("surface_times") or ()
+    if mean_times:  # averaged over the time-mean profiles' window, as the v_z they explain
+        wall_rows = wall_zone_summary(reference_folder, observed_cases, (min(mean_times), max(mean_times)))
+        if wall_rows:
+            _write_table(folder / "wall_zone.csv", WALL_ZONE_SUMMARY_COLUMNS, wall_rows)
     reference_steady = obs.read_steady(reference_folder)[0]
     context = {**context, "reference_steady_rate_kg_per_s_per_m": reference_steady.rate,
                "reference_steady_rate_standard_error_kg_per_s_per_m": reference_steady.standard_error,

@@ -44,6 +44,15 @@ Definitions (SI units; x across the width, y vertical with the bed at y = 0):
   discharge q is the rate (mass conservation through any plane below the free surface), so the
   ratio of two codes' q splits into a density ratio and a speed ratio: how much of a rate
   difference is the packing that crosses the orifice, how much its speed.
+- Wall-zone speed (issue 10: whether the grains beside the side walls keep moving): at a
+  height z (``Plan.wall_zone_level``, the paper's upper 80 mm) and at each time of
+  ``Plan.wall_zone_times``, the mass-weighted vertical velocity over the band [z - b, z + b]
+  and over the grid columns lying wholly within ``WALL_ZONE_WIDTH`` (15 mm) of either side wall,
+  sum(integral(rho v_y dy)) / sum(integral(rho dy)) over those columns, and the same over the
+  columns wholly above the orifice (the channel). Their ratio is 1 for a plug that slides down
+  its walls and 0 for a funnel whose sides stand. The DEM's wall zones at 80 mm slide at 0.6-0.9
+  of its channel's speed until about 0.8 s; a continuum whose sides stop is a different flow even
+  where its time-mean profile's NRMSE looks like a number.
 - Discharge: mass inside the silo M(t) and discharged mass, kg per metre of depth (the DEM's
   full-depth masses divided by its depth); rate -dM/dt by central differences; steady rate
   -slope of a least-squares line through M(t) over the window [0.2 s, end of the common data]
@@ -82,6 +91,9 @@ STEADY_START = 0.2          # s, start of the steady-rate window
 # m above the bed: one grain diameter (2 mm), between the reference grid's first two rows above
 # the bed; the 3 mm coarse-graining kernel reaches below the bed there, where both codes still
 # hold the falling grains (WC-MPS removes them re + 2 l0 below, the DEM 20 mm below)
+WALL_ZONE_WIDTH = 0.015     # m beside each side wall: 7.5 grains, the half-width of the zones the
+                            # model leaves standing at 80 mm (benchmarks/measured/session18_2026-12-23.md)
+STALL_RATIO = 0.25          # the wall zones count as standing below this share of the channel's speed
 ORIFICE_LEVEL = 0.002
 TIME_TOLERANCE = 1e-3       # s, how far a snapshot's time may be from the time asked for
 WCMPS_FIELDS = ("kind", "velocity")    # point fields of a WC-MPS snapshot the observables need
@@ -198,12 +210,33 @@ class OrificeSection:
 
 
 @dataclass(frozen=True)
+class WallZoneSpeed:
+    """The wall-zone speed at one time (module docstring): level and band (m), the width beside
+    each side wall (m), the mass-weighted vertical velocity (m/s, negative downward) over the
+    grid columns within that width of either side wall and over those wholly above the orifice."""
+
+    time: float
+    level: float
+    band: float
+    width: float
+    wall_speed: float
+    channel_speed: float
+
+    @property
+    def ratio(self) -> float:
+        """wall_speed / channel_speed: 1 a plug, 0 standing sides (NaN for a channel at rest)."""
+        return self.wall_speed / self.channel_speed if self.channel_speed != 0.0 else math.nan
+
+
+@dataclass(frozen=True)
 class Plan:
     """What to observe: surface times and the velocity time (s), velocity levels and band (m),
     the steady-rate window start and end (s; end None = end of the data), the surface fraction
     and bed height (m), how far a snapshot's time may be from the time asked for (s), the
-    snapshot times (s) of the time-mean velocity profiles (none: no mean profile), and the
-    orifice (centre, width) in m to read the orifice section at (None: no section)."""
+    snapshot times (s) of the time-mean velocity profiles (none: no mean profile), the
+    orifice (centre, width) in m to read the orifice section at (None: no section), and the
+    times (s), height and side-wall width (m) of the wall-zone speeds (no times, or no orifice
+    to bound the channel: none)."""
 
     surface_times: tuple[float, ...] = SURFACE_TIMES
     velocity_time: float = VELOCITY_TIME
@@ -217,11 +250,19 @@ class Plan:
     velocity_window_times: tuple[float, ...] = ()
     orifice: tuple[float, float] | None = None
     orifice_level: float = ORIFICE_LEVEL
+    wall_zone_times: tuple[float, ...] = ()
+    wall_zone_level: float = VELOCITY_HEIGHTS[-1]
+    wall_zone_width: float = WALL_ZONE_WIDTH
 
     @property
     def times(self) -> tuple[float, ...]:
-        """Every time a snapshot is needed at (sorted, without repeats)."""
+        """Every time a profile is read at and a snapshot kept for (sorted, without repeats)."""
         return tuple(sorted(set(self.surface_times) | {self.velocity_time} | set(self.velocity_window_times)))
+
+    @property
+    def field_times(self) -> tuple[float, ...]:
+        """Every time a code's fields are needed at: ``times`` and the wall-zone series."""
+        return tuple(sorted(set(self.times) | set(self.wall_zone_times)))
 
 
 @dataclass
@@ -237,6 +278,7 @@ class Observables:
     snapshots: list[Fields]
     orifice_sections: list[OrificeSection] = field(default_factory=list)
     mean_velocities: list[MeanVelocityProfile] = field(default_factory=list)
+    wall_zones: list[WallZoneSpeed] = field(default_factory=list)
 
 
 # ------------------------------------------------------------------ observables of fields
@@ -349,6 +391,43 @@ def orifice_section(fields: Fields, center: float, width: float, level: float) -
                           outflow_speed=speed, mass_flux=flux)
 
 
+def wall_zone_speed(fields: Fields, level: float, band: float, width: float,
+                    orifice: tuple[float, float]) -> WallZoneSpeed:
+    """The wall-zone and channel speeds of ``fields`` over [level - band, level + band] (m):
+    the columns wholly within ``width`` (m) of either side of the grid (its side walls) and
+    those wholly inside ``orifice`` = (centre, width) (m) (module docstring)."""
+    grid = fields.grid
+    x, h = grid.x, grid.spacing
+    left, right = grid.x_low, grid.x_low + grid.nx * h
+    slack = 1e-9 * h
+    walls = (x + 0.5 * h <= left + width + slack) | (x - 0.5 * h >= right - width - slack)
+    channel = np.abs(x - orifice[0]) + 0.5 * h <= 0.5 * orifice[1] + slack
+    if not walls.any() or not channel.any():
+        raise ValidationError(f"no grid column lies wholly within {width * 1000:g} mm of a side wall or inside the "
+                              f"orifice {orifice[0] * 1000:g} +- {orifice[1] * 500:g} mm (grid spacing {h * 1000:g} mm)")
+    mass, momentum = _band_integrals(fields, level, band)
+
+    def speed(columns: np.ndarray) -> float:
+        total = float(mass[columns].sum())
+        return float(momentum[columns].sum()) / total if total > 0.0 else math.nan
+
+    return WallZoneSpeed(time=fields.time, level=float(level), band=float(band), width=float(width),
+                         wall_speed=speed(walls), channel_speed=speed(channel))
+
+
+def stall_time(speeds: Sequence[WallZoneSpeed], ratio: float) -> float:
+    """The first time (s) from which on the wall zones move at under ``ratio`` of the channel's
+    speed at every later time of ``speeds``; NaN if they never stay below it (the last time
+    alone below it counts: a run that ends stalled has stalled)."""
+    stalled = math.nan
+    for entry in sorted(speeds, key=lambda s: s.time):
+        if entry.ratio < ratio:
+            stalled = entry.time if math.isnan(stalled) else stalled
+        else:
+            stalled = math.nan
+    return stalled
+
+
 def steady_window(last_time: float, start: float = STEADY_START, end: float | None = None) -> tuple[float, float]:
     """(start, end) s of the steady-rate fit: [start, end or last_time]; a run ending before
     2 x start (0.4 s by default) uses its second half instead."""
@@ -405,9 +484,12 @@ def observe(series: Sequence[Fields], discharge: Discharge, plan: Plan, source: 
     sections = [] if plan.orifice is None else [
         orifice_section(snapshot, plan.orifice[0], plan.orifice[1], plan.bed + plan.orifice_level)
         for snapshot in snapshots]
+    walls = [] if plan.orifice is None else [
+        wall_zone_speed(pick(ordered, t, plan.time_tolerance, source), plan.bed + plan.wall_zone_level, plan.band,
+                        plan.wall_zone_width, plan.orifice) for t in plan.wall_zone_times]
     return Observables(surfaces=surfaces, velocities=velocities, discharge=discharge,
                        steady=steady_rate(discharge, window), settled_density=settled,
-                       snapshots=snapshots, orifice_sections=sections, mean_velocities=means)
+                       snapshots=snapshots, orifice_sections=sections, mean_velocities=means, wall_zones=walls)
 
 
 # ------------------------------------------------------------------ particles -> fields
@@ -612,7 +694,7 @@ def observe_particle_run(folder: str | Path, grid: Grid, width: float, plan: Pla
                          window: tuple[float, float] | None = None) -> Observables:
     """The observables of a ``wcmps run`` folder on the reference's ``grid`` and kernel ``width``."""
     run = open_particle_run(folder)
-    fields = particle_fields(run, plan.times, grid, width, plan.time_tolerance)
+    fields = particle_fields(run, plan.field_times, grid, width, plan.time_tolerance)
     discharge = read_particle_discharge(Path(folder) / "discharge.csv")
     return observe(fields, discharge, plan, f"the WC-MPS run {folder}", window)
 
@@ -620,7 +702,8 @@ def observe_particle_run(folder: str | Path, grid: Grid, width: float, plan: Pla
 # ------------------------------------------------------------------ writing and reading back
 
 SURFACE_CSV, VELOCITY_CSV, DISCHARGE_CSV, STEADY_CSV = "surface.csv", "vertical_velocity.csv", "discharge.csv", "steady_rate.csv"
-ORIFICE_CSV, MEAN_VELOCITY_CSV = "orifice_section.csv", "vertical_velocity_mean.csv"
+ORIFICE_CSV, MEAN_VELOCITY_CSV, WALL_ZONE_CSV = "orifice_section.csv", "vertical_velocity_mean.csv", "wall_zone.csv"
+WALL_ZONE_COLUMNS = ("time_s", "level_m", "band_m", "width_m", "wall_speed_m_per_s", "channel_speed_m_per_s")
 MEAN_VELOCITY_COLUMNS = ("window_start_s", "window_end_s", "snapshots", "level_m", "band_m", "x_m",
                          "vertical_velocity_m_per_s")
 ORIFICE_COLUMNS = ("time_s", "level_m", "width_m", "span_low_m", "span_high_m", "bulk_density_kg_per_m3",
@@ -658,7 +741,8 @@ def write_observables(folder: str | Path, observables: Observables, snapshots: b
     """CSV and VTK of every observable into ``folder`` (created): surface.csv +
     surface_<k>.vtu + surface.pvd, vertical_velocity.csv + vertical_velocity_z<mm>mm.vtu,
     discharge.csv (the time series), steady_rate.csv, vertical_velocity_mean.csv (when the
-    plan has a window) and orifice_section.csv (when it named an orifice); with
+    plan has a window), orifice_section.csv (when it named an orifice) and wall_zone.csv (when
+    it has wall-zone times too); with
     ``snapshots`` also the fields at the plan's times (fields_<k>.vti + fields.pvd)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -694,6 +778,9 @@ def write_observables(folder: str | Path, observables: Observables, snapshots: b
         _write_csv(folder / ORIFICE_CSV, ORIFICE_COLUMNS,
                    ((o.time, o.level, o.width, o.span[0], o.span[1], o.bulk_density, o.outflow_speed, o.mass_flux)
                     for o in observables.orifice_sections))
+    if observables.wall_zones:
+        _write_csv(folder / WALL_ZONE_CSV, WALL_ZONE_COLUMNS,
+                   ((w.time, w.level, w.band, w.width, w.wall_speed, w.channel_speed) for w in observables.wall_zones))
     if snapshots:
         from dem_reference.coarse_grain import write_field_series
 
@@ -758,6 +845,17 @@ def read_orifice_sections(folder: str | Path) -> list[OrificeSection]:
                            span=(float(r.span_low_m), float(r.span_high_m)),
                            bulk_density=float(r.bulk_density_kg_per_m3), outflow_speed=float(r.outflow_speed_m_per_s),
                            mass_flux=float(r.mass_flux_kg_per_s_per_m)) for r in data.itertuples()]
+
+
+def read_wall_zones(folder: str | Path) -> list[WallZoneSpeed]:
+    """The wall-zone speeds of ``folder/wall_zone.csv``; an empty list when the folder has none."""
+    path = Path(folder) / WALL_ZONE_CSV
+    if not path.is_file():
+        return []
+    data = _columns(path, WALL_ZONE_COLUMNS)
+    return [WallZoneSpeed(time=float(r.time_s), level=float(r.level_m), band=float(r.band_m), width=float(r.width_m),
+                          wall_speed=float(r.wall_speed_m_per_s), channel_speed=float(r.channel_speed_m_per_s))
+            for r in data.itertuples()]
 
 
 def read_mean_velocities(folder: str | Path) -> list[MeanVelocityProfile]:

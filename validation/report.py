@@ -258,6 +258,36 @@ def plot_discharge(folder: Path, cases: list[dict], path: Path):
     return _save(figure, path)
 
 
+def plot_wall_zones(folder: Path, cases: list[dict], path: Path):
+    """The wall-zone speed (left) and its ratio to the channel's (right) against time, at the
+    plan's wall-zone height, the DEM and each complete case. Writes ``path`` and its PDF."""
+    plt = _pyplot()
+    figure, (speed_axis, ratio_axis) = plt.subplots(1, 2, figsize=(9.0, 3.6))
+    series = [(DEM_STYLE["label"], DEM_STYLE, obs.read_wall_zones(folder / "data" / "reference"))]
+    complete = _complete_cases(cases)
+    for colour, case in zip(_colours(len(complete)), complete):
+        series.append((f"WC-MPS {case['setting']}", {"color": colour, **WCMPS_LINE},
+                       obs.read_wall_zones(folder / "data" / case["case"])))
+    for label, style, speeds in series:
+        if not speeds:
+            continue
+        times = [s.time for s in speeds]
+        speed_axis.plot(times, [-s.wall_speed for s in speeds], **{**style, "label": label})
+        ratio_axis.plot(times, [s.ratio for s in speeds], **{**style, "label": label})
+    first = series[0][2][0] if series[0][2] else None
+    where = f" at {first.level * 1000:g} mm, within {first.width * 1000:g} mm of the side walls" if first else ""
+    speed_axis.set_ylabel("downward speed beside the walls (m/s)")
+    ratio_axis.set_ylabel("wall zones / channel")
+    ratio_axis.axhline(obs.STALL_RATIO, color="0.6", linewidth=0.8, linestyle=":")
+    for axis in (speed_axis, ratio_axis):
+        axis.set_xlabel("t (s) after opening")
+        axis.tick_params(labelsize=TICK_SIZE)
+    speed_axis.set_title("wall zones" + where, fontsize=8)
+    ratio_axis.legend(fontsize=7)
+    figure.tight_layout()
+    return _save(figure, path)
+
+
 def _snapshot_times(folder: Path) -> list[float]:
     """The times (s) the snapshot figure shows: those of the reference's surface profiles."""
     return sorted({round(s.time, 9) for s in obs.read_surfaces(folder / "data" / "reference")})
@@ -609,6 +639,29 @@ def _orifice_table(rows: list[dict]) -> Table:
                      "mass flux (kg/s/m)", "density ratio", "speed ratio", "flux ratio"), body)
 
 
+def _wall_zone_caption(row: dict) -> str:
+    return ("Do the grains beside the side walls keep moving? The mass-weighted downward speed over "
+            "the grid columns within the wall-zone width of either side wall, at the wall-zone height "
+            "(the figure's title), over the channel's (the columns above the DEM's orifice), averaged over "
+            f"t = {number(row['window_start_s']):g}-{number(row['window_end_s']):g} s; a plug sliding down "
+            "its walls has a ratio near 1, a funnel whose sides stand 0. Stall time: from when on the ratio "
+            f"stays under {obs.STALL_RATIO:g} (empty: not within the run).")
+
+
+def _wall_zone_table(rows: list[dict]) -> Table:
+    body = [(row["case"], row["setting"], _figure_number(-number(row["wall_speed_m_per_s"]), "{:.3f}"),
+             _figure_number(-number(row["channel_speed_m_per_s"]), "{:.3f}"), _figure_number(row["ratio"], "{:.2f}"),
+             _figure_number(row["wall_speed_over_dem"], "{:.2f}"), _stall_cell(row["stall_time_s"]))
+            for row in rows]
+    return Table.of(("case", "setting", "wall zones, down (m/s)", "channel, down (m/s)", "wall / channel",
+                     "wall zones / DEM's", "stall time (s)"), body)
+
+
+def _stall_cell(text: str) -> str:
+    value = number(text) if text not in (None, "") else math.nan
+    return "" if math.isnan(value) else f"{value:g}"
+
+
 def _rate_cell(rate, standard_error) -> str:
     """"25.39 ± 0.61": the steady rate and its batch-means standard error (kg/s/m), the rate
     alone where the error is missing (an older table) or undefined."""
@@ -646,6 +699,12 @@ def blocks(folder: Path) -> list:
     orifice = read_table(folder / "orifice.csv")
     if orifice:
         content += [Heading("Through the orifice"), Paragraph(_orifice_caption(orifice[0])), _orifice_table(orifice)]
+    wall_zone = read_table(folder / "wall_zone.csv")
+    if wall_zone:
+        plot_wall_zones(folder, cases, folder / "wall_zone.png")
+        content += [Heading("Beside the side walls"), Paragraph(_wall_zone_caption(wall_zone[0])),
+                    _wall_zone_table(wall_zone),
+                    Figure("wall_zone.png", "Wall-zone speed and its ratio to the channel's against time.")]
     figures = [("surfaces.png", "Free-surface profiles, WC-MPS against DEM.", plot_surfaces),
                ("velocity.png", "Vertical-velocity profiles across the width.", plot_velocities),
                ("discharge.png", "Discharged mass against time.", plot_discharge)]

@@ -6,6 +6,7 @@
     tables.metrics      # one row per (case, observable, time, level): NRMSE, reading, points
     tables.surface      # free-surface profiles h(x) of every case and of the reference
     tables.vertical_velocity, tables.discharge, tables.steady_rate   # likewise
+    tables.wall_zone    # the wall-zone and channel speeds against time (empty without them)
 
 The profile tables have a ``source`` column: a case name, or ``reference`` for the DEM. Everything
 is read from the report's own CSVs (OUT/report/), the files the report was built from, so the
@@ -19,7 +20,7 @@ from pathlib import Path
 
 from . import ValidationError
 
-PROFILES = ("surface", "vertical_velocity", "discharge", "steady_rate")
+PROFILES = ("surface", "vertical_velocity", "discharge", "steady_rate", "wall_zone")
 
 
 @dataclass
@@ -30,6 +31,7 @@ class CampaignTables:
     vertical_velocity: object
     discharge: object
     steady_rate: object
+    wall_zone: object
 
 
 def load_campaign(out: str | Path) -> CampaignTables:

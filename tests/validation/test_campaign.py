@@ -23,7 +23,7 @@ from wcmps import cli
 
 from .conftest import END_TIME, reference_from_run
 
-FIGURES = ("surfaces.png", "velocity.png", "discharge.png", "snapshots.png")
+FIGURES = ("surfaces.png", "velocity.png", "discharge.png", "snapshots.png", "wall_zone.png")
 
 
 def read_csv(path):
@@ -178,6 +178,25 @@ def test_the_orifice_table_splits_the_flux_and_a_reproduced_case_matches_it(loca
                  if "flux ratio" in t[0])
     assert [shown[0] for shown in table[1:]] == [row["case"] for row in rows]
     assert table[2][table[0].index("mass flux (kg/s/m)")] == f"{float(same['mass_flux_kg_per_s_per_m']):.2f}"
+
+
+def test_the_wall_zone_table_compares_the_sides_speed_and_a_reproduced_case_matches_it(local_campaign):
+    """wall_zone.csv: the DEM row first, then each case's wall-zone and channel speeds over the
+    time-mean window, their ratio and the wall zones' speed over the DEM's; the case with the
+    reference's settings reproduces the reference's numbers up to the float32 storage of its
+    fields; the report shows the table and the figure."""
+    _, out = local_campaign
+    rows = read_csv(out / "report" / "wall_zone.csv")
+    assert [row["case"] for row in rows] == ["DEM reference", "same", "cfl_0.4"]
+    dem, same = rows[0], rows[1]
+    assert float(same["wall_speed_over_dem"]) == pytest.approx(1.0, abs=1e-5)
+    assert float(same["ratio"]) == pytest.approx(float(dem["ratio"]), abs=1e-5)
+    for row in rows:
+        assert float(row["ratio"]) == pytest.approx(float(row["wall_speed_m_per_s"]) / float(row["channel_speed_m_per_s"]),
+                                                    rel=1e-8)
+    page = (out / "report" / "report.md").read_text()
+    assert "## Beside the side walls" in page and "wall_zone.png" in page
+    assert (out / "report" / "wall_zone.png").is_file()
 
 
 def test_window_times_are_the_reference_times_every_run_wrote():
@@ -539,6 +558,7 @@ def test_load_campaign_gives_the_reports_numbers_as_dataframes(local_campaign, t
     reference = tables.surface[tables.surface["source"] == "reference"].reset_index(drop=True)
     assert (same["height_m"] - reference["height_m"]).abs().max() < 1e-6
     assert set(tables.steady_rate["source"]) == {"reference", "same", "cfl_0.4"}
+    assert set(tables.wall_zone["source"]) == {"reference", "same", "cfl_0.4"}
     with pytest.raises(ValidationError, match="holds no complete campaign report"):
         load_campaign(tmp_path)
 

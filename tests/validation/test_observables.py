@@ -5,6 +5,7 @@ CSV/VTK round trips; one-line errors for unusable input."""
 import csv
 import json
 import math
+from dataclasses import replace
 
 import meshio
 import numpy as np
@@ -414,6 +415,59 @@ def test_orifice_sections_round_trip_through_csv(tmp_path):
                                                                   obs.Plan(surface_times=(0.4,), velocity_time=0.5),
                                                                   "synthetic"))
     assert not (plain / obs.ORIFICE_CSV).exists() and obs.read_orifice_sections(plain) == []
+
+
+# ------------------------------------------------------------------ wall-zone speed
+
+
+def test_wall_zone_speed_of_a_funnel_a_plug_and_a_denser_side():
+    """Known answers on the 2 mm grid (cell centres 1, 3, ... 149 mm): the columns wholly within
+    15 mm of a side wall are the 7 with centres 1-13 mm and the 7 with 137-149 mm; those wholly
+    inside the 40 mm orifice at 75 mm are the 19 with centres 57-93 mm, the jet's columns. The
+    speed is mass-weighted: a left wall zone twice as dense as the right one weighs twice."""
+    funnel = obs.wall_zone_speed(jet(speed=0.3), level=0.08, band=0.005, width=0.015, orifice=(0.075, 0.04))
+    assert (funnel.wall_speed, funnel.channel_speed, funnel.ratio) == pytest.approx((0.0, -0.3, 0.0), abs=1e-12)
+    x, y = np.meshgrid(GRID.x, GRID.y)
+    plug = obs.wall_zone_speed(gridded(np.full_like(x, RHO), np.full_like(x, -0.1)), 0.08, 0.005, 0.015,
+                               (0.075, 0.04))
+    assert plug.ratio == pytest.approx(1.0, rel=1e-12) and plug.wall_speed == pytest.approx(-0.1, rel=1e-12)
+    density = np.where(x < 0.075, 2.0 * RHO, RHO)
+    sides = np.where(x < 0.075, -0.1, -0.2)
+    sides[np.abs(x - 0.075) < 0.02] = -0.3
+    uneven = obs.wall_zone_speed(gridded(density, sides), 0.08, 0.005, 0.015, (0.075, 0.04))
+    assert uneven.wall_speed == pytest.approx(-(2 * 0.1 + 0.2) / 3, rel=1e-12)
+    assert uneven.channel_speed == pytest.approx(-0.3, rel=1e-12)
+    with pytest.raises(ValidationError, match="no grid column lies wholly within 1 mm of a side wall"):
+        obs.wall_zone_speed(jet(), 0.08, 0.005, 0.001, (0.075, 0.04))
+
+
+def test_stall_time_is_when_the_sides_stop_for_good():
+    def series(ratios):
+        return [obs.WallZoneSpeed(time=0.1 * (k + 1), level=0.08, band=0.005, width=0.015, wall_speed=-r,
+                                  channel_speed=-1.0) for k, r in enumerate(ratios)]
+
+    assert obs.stall_time(series([0.8, 0.2, 0.5, 0.2, 0.1]), 0.25) == pytest.approx(0.4)  # 0.2 at 0.2 s recovered
+    assert math.isnan(obs.stall_time(series([0.8, 0.7, 0.9]), 0.25))
+    assert obs.stall_time(series([0.8, 0.7, 0.1]), 0.25) == pytest.approx(0.3)  # a run that ends stalled
+
+
+def test_wall_zone_speeds_round_trip_through_csv_and_need_an_orifice(tmp_path):
+    fields = [Fields(time=t, grid=f.grid, depth=f.depth, solid_fraction=f.solid_fraction, bulk_density=f.bulk_density,
+                     velocity=f.velocity) for t, f in zip((0.0, 0.1, 0.4, 0.5), [jet(speed=0.1 * k) for k in (1, 2, 3, 4)])]
+    plan = obs.Plan(surface_times=(0.4, 0.5), velocity_time=0.5, orifice=(0.075, 0.04), wall_zone_times=(0.1, 0.5))
+    assert plan.field_times == (0.1, 0.4, 0.5) and plan.times == (0.4, 0.5)
+    observed = obs.observe(fields, discharge_with_rate(), plan, "synthetic")
+    assert [w.time for w in observed.wall_zones] == [0.1, 0.5]
+    assert observed.wall_zones[1].channel_speed == pytest.approx(-0.4, rel=1e-12)
+    folder = obs.write_observables(tmp_path / "obs", observed)
+    for read, written in zip(obs.read_wall_zones(folder), observed.wall_zones, strict=True):
+        assert (read.time, read.level, read.band, read.width, read.wall_speed, read.channel_speed) == pytest.approx(
+            (written.time, written.level, written.band, written.width, written.wall_speed, written.channel_speed),
+            rel=1e-8, abs=1e-15)
+    # without an orifice there is no channel to compare with: no series, no file
+    plain = obs.observe(fields, discharge_with_rate(), replace(plan, orifice=None), "synthetic")
+    assert plain.wall_zones == []
+    assert obs.read_wall_zones(obs.write_observables(tmp_path / "plain", plain)) == []
 
 
 def test_a_time_outside_the_series_is_one_clear_line():

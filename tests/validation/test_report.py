@@ -96,7 +96,7 @@ def test_the_html_tables_scroll_inside_the_page_instead_of_widening_it(one_case_
     for rule in ("display:block", "max-width:100%", "overflow-x:auto"):
         assert rule in table_rule
     assert re.search(r"body\{[^}]*max-width:1100px", style)             # under 1280 px with margins
-    assert page.count("<table") == 3                 # the run table, the metrics and the orifice section
+    assert page.count("<table") == 4  # the run table, the metrics, the orifice section and the wall zones
 
 
 def test_the_report_names_no_machine_path(one_case_report):
