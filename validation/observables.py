@@ -88,12 +88,12 @@ VELOCITY_TIME = 0.5         # s, the paper's velocity-profile time
 VELOCITY_HEIGHTS = (0.02, 0.08)        # m above the bed
 VELOCITY_WINDOW = (0.4, 0.7)           # s, the window of the time-mean profiles: the surfaces' span
 STEADY_START = 0.2          # s, start of the steady-rate window
+WALL_ZONE_WIDTH = 0.015     # m beside each side wall: 7.5 grains, half the width of the zones the
+                            # model leaves standing at 80 mm (benchmarks/measured/session18_2026-12-23.md)
+STALL_RATIO = 0.25          # the wall zones count as standing below this share of the channel's speed
 # m above the bed: one grain diameter (2 mm), between the reference grid's first two rows above
 # the bed; the 3 mm coarse-graining kernel reaches below the bed there, where both codes still
 # hold the falling grains (WC-MPS removes them re + 2 l0 below, the DEM 20 mm below)
-WALL_ZONE_WIDTH = 0.015     # m beside each side wall: 7.5 grains, the half-width of the zones the
-                            # model leaves standing at 80 mm (benchmarks/measured/session18_2026-12-23.md)
-STALL_RATIO = 0.25          # the wall zones count as standing below this share of the channel's speed
 ORIFICE_LEVEL = 0.002
 TIME_TOLERANCE = 1e-3       # s, how far a snapshot's time may be from the time asked for
 WCMPS_FIELDS = ("kind", "velocity")    # point fields of a WC-MPS snapshot the observables need
