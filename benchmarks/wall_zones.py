@@ -20,8 +20,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dem_reference.coarse_grain import read_field_series  # noqa: E402
@@ -33,15 +31,16 @@ LEVELS = (0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.1, 0.12, 0.15)  # m above 
 def profile(series: list, orifice: tuple[float, float], levels, window: tuple[float, float]) -> dict:
     """Height (m) -> mean wall-zone speed, channel speed (m/s) and their ratio over the snapshots
     of ``series`` (Fields) inside ``window`` (s)."""
-    inside = [f for f in series if window[0] - obs.TIME_TOLERANCE <= f.time <= window[1] + obs.TIME_TOLERANCE]
+    times = []
     rows = []
     for level in levels:
-        speeds = [obs.wall_zone_speed(f, level, obs.DEFAULT_BAND, obs.WALL_ZONE_WIDTH, orifice) for f in inside]
-        wall = float(np.mean([s.wall_speed for s in speeds]))
-        channel = float(np.mean([s.channel_speed for s in speeds]))
+        speeds = obs.within([obs.wall_zone_speed(f, level, obs.DEFAULT_BAND, obs.WALL_ZONE_WIDTH, orifice)
+                             for f in series], window)
+        times = [s.time for s in speeds]
+        wall, channel = obs.mean_wall_zone(speeds)
         rows.append({"level_m": level, "wall_speed_m_per_s": round(wall, 5),
                      "channel_speed_m_per_s": round(channel, 5), "ratio": round(wall / channel, 3)})
-    return {"times_s": [f.time for f in inside], "profile": rows}
+    return {"times_s": times, "profile": rows}
 
 
 def main() -> None:

@@ -1068,11 +1068,10 @@ def _mean_wall_zone(folder: Path, window: tuple[float, float]) -> dict | None:
     ``window`` (s), their ratio, and the stall time over its whole series
     (``observables.stall_time`` at ``observables.STALL_RATIO``); None when the folder has no series."""
     speeds = obs.read_wall_zones(folder)
-    inside = [s for s in speeds if window[0] - obs.TIME_TOLERANCE <= s.time <= window[1] + obs.TIME_TOLERANCE]
+    inside = obs.within(speeds, window)
     if not inside:
         return None
-    wall = float(np.mean([s.wall_speed for s in inside]))
-    channel = float(np.mean([s.channel_speed for s in inside]))
+    wall, channel = obs.mean_wall_zone(inside)
     return {"window_start_s": inside[0].time, "window_end_s": inside[-1].time, "wall_speed_m_per_s": wall,
             "channel_speed_m_per_s": channel, "ratio": wall / channel if channel else math.nan,
             "stall_time_s": obs.stall_time(speeds, obs.STALL_RATIO)}

@@ -415,6 +415,16 @@ def wall_zone_speed(fields: Fields, level: float, band: float, width: float,
                          wall_speed=speed(walls), channel_speed=speed(channel))
 
 
+def within(speeds: Sequence[WallZoneSpeed], window: tuple[float, float]) -> list[WallZoneSpeed]:
+    """The entries of ``speeds`` whose time lies in ``window`` (s, to ``TIME_TOLERANCE``)."""
+    return [s for s in speeds if window[0] - TIME_TOLERANCE <= s.time <= window[1] + TIME_TOLERANCE]
+
+
+def mean_wall_zone(speeds: Sequence[WallZoneSpeed]) -> tuple[float, float]:
+    """(wall-zone, channel) speed (m/s) averaged over the entries of ``speeds`` (non-empty)."""
+    return (float(np.mean([s.wall_speed for s in speeds])), float(np.mean([s.channel_speed for s in speeds])))
+
+
 def stall_time(speeds: Sequence[WallZoneSpeed], ratio: float) -> float:
     """The first time (s) from which on the wall zones move at under ``ratio`` of the channel's
     speed at every later time of ``speeds``; NaN if they never stay below it (the last time

@@ -263,7 +263,8 @@ def plot_wall_zones(folder: Path, cases: list[dict], path: Path):
     plan's wall-zone height, the DEM and each complete case. Writes ``path`` and its PDF."""
     plt = _pyplot()
     figure, (speed_axis, ratio_axis) = plt.subplots(1, 2, figsize=(9.0, 3.6))
-    series = [(DEM_STYLE["label"], DEM_STYLE, obs.read_wall_zones(folder / "data" / "reference"))]
+    reference = obs.read_wall_zones(folder / "data" / "reference")
+    series = [(DEM_STYLE["label"], DEM_STYLE, reference)]
     complete = _complete_cases(cases)
     for colour, case in zip(_colours(len(complete)), complete):
         series.append((f"WC-MPS {case['setting']}", {"color": colour, **WCMPS_LINE},
@@ -274,8 +275,8 @@ def plot_wall_zones(folder: Path, cases: list[dict], path: Path):
         times = [s.time for s in speeds]
         speed_axis.plot(times, [-s.wall_speed for s in speeds], **{**style, "label": label})
         ratio_axis.plot(times, [s.ratio for s in speeds], **{**style, "label": label})
-    first = series[0][2][0] if series[0][2] else None
-    where = f" at {first.level * 1000:g} mm, within {first.width * 1000:g} mm of the side walls" if first else ""
+    where = (f" at {reference[0].level * 1000:g} mm, within {reference[0].width * 1000:g} mm of the side walls"
+             if reference else "")
     speed_axis.set_ylabel("downward speed beside the walls (m/s)")
     ratio_axis.set_ylabel("wall zones / channel")
     ratio_axis.axhline(obs.STALL_RATIO, color="0.6", linewidth=0.8, linestyle=":")
