@@ -1061,6 +1061,51 @@ def orifice_summary(reference_folder: Path, cases: Sequence[tuple[str, str, Path
     return rows
 
 
+ORIFICE_PROFILE_SUMMARY_COLUMNS = ("case", "setting", "window_start_s", "window_end_s", "central_span_m",
+                                   "central_density_over_settled", "central_speed_m_per_s",
+                                   "central_flux_kg_per_s_per_m", "edge_flux_kg_per_s_per_m",
+                                   "central_density_ratio", "central_speed_ratio", "central_flux_ratio",
+                                   "edge_flux_ratio")
+
+
+def _profile_split(folder: Path) -> dict | None:
+    """An observables folder's orifice profile split into the orifice's middle half and the
+    rest of the plane (``OrificeProfile.central_columns``): the middle half's mean density over
+    the code's settled density, its downward speed flux / sum(rho h), its flux, and the flux
+    outside it (kg/s per m of depth); None when the folder has no profile."""
+    profile = obs.read_orifice_profile(folder)
+    if profile is None:
+        return None
+    settled = obs.read_steady(folder)[1]
+    central = profile.central_columns()
+    central_flux = profile.flux(central)
+    central_mass = float(profile.bulk_density[central].sum() * profile.spacing)
+    return {"window_start_s": profile.start, "window_end_s": profile.end,
+            "central_span_m": float(central.sum() * profile.spacing),
+            "central_density_over_settled": float(profile.bulk_density[central].mean()) / settled,
+            "central_speed_m_per_s": central_flux / central_mass if central_mass > 0.0 else math.nan,
+            "central_flux_kg_per_s_per_m": central_flux,
+            "edge_flux_kg_per_s_per_m": profile.flux(np.ones_like(central)) - central_flux}
+
+
+def orifice_profile_summary(reference_folder: Path, cases: Sequence[tuple[str, str, Path]]) -> list[dict]:
+    """One row per code (the DEM first): the orifice plane's flux split into the orifice's
+    middle half and its edges (``_profile_split``), and each case's numbers over the DEM's:
+    whether a rate difference passes the middle (density, speed) or the edges."""
+    reference = _profile_split(reference_folder)
+    if reference is None:
+        return []
+    ratios = (("central_density_ratio", "central_density_over_settled"), ("central_speed_ratio", "central_speed_m_per_s"),
+              ("central_flux_ratio", "central_flux_kg_per_s_per_m"), ("edge_flux_ratio", "edge_flux_kg_per_s_per_m"))
+    rows = [{"case": "DEM reference", "setting": "", **reference, **{name: 1.0 for name, _ in ratios}}]
+    for name, setting, folder in cases:
+        split = _profile_split(folder)
+        if split is not None:
+            rows.append({"case": name, "setting": setting, **split,
+                         **{ratio: split[column] / reference[column] for ratio, column in ratios}})
+    return rows
+
+
 WALL_ZONE_SUMMARY_COLUMNS = ("case", "setting", "window_start_s", "window_end_s", "wall_speed_m_per_s",
                              "channel_speed_m_per_s", "ratio", "wall_speed_over_dem", "stall_time_s")
 
@@ -1133,6 +1178,9 @@ def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list
     orifice_rows = orifice_summary(reference_folder, observed_cases)
     if orifice_rows:
         _write_table(folder / "orifice.csv", ORIFICE_SUMMARY_COLUMNS, orifice_rows)
+    profile_rows = orifice_profile_summary(reference_folder, observed_cases)
+    if profile_rows:
+        _write_table(folder / "orifice_profile.csv", ORIFICE_PROFILE_SUMMARY_COLUMNS, profile_rows)
     plan = context.get("plan") or {}
     mean_times = plan.get("velocity_window_times") or plan.get("surface_times") or ()
     if mean_times:  # averaged over the time-mean profiles' window, as the v_z they explain

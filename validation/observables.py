@@ -44,6 +44,13 @@ Definitions (SI units; x across the width, y vertical with the bed at y = 0):
   discharge q is the rate (mass conservation through any plane below the free surface), so the
   ratio of two codes' q splits into a density ratio and a speed ratio: how much of a rate
   difference is the packing that crosses the orifice, how much its speed.
+- Orifice profile (issue 10: where across the orifice a rate difference comes from): the same
+  plane across the whole width, averaged over the time-mean window's snapshots: bulk density
+  rho(x) (the mean) and vertical velocity sum(rho v_y) / sum(rho) (mass-weighted), so that
+  -sum(rho v_y) h is the mean plane flux. Its middle half, the grid cells wholly within W/4 of
+  the orifice's centre, is where the grains fall freely in both codes; the rest of the
+  flux passes the orifice's edges, where the DEM's grains dilate and slow most (the
+  campaign's orifice_profile.csv splits each code's flux so).
 - Wall-zone speed (issue 10: whether the grains beside the side walls keep moving): at a
   height z (``Plan.wall_zone_level``, the paper's upper 80 mm) and at each time of
   ``Plan.wall_zone_times``, the mass-weighted vertical velocity over the band [z - b, z + b]
@@ -210,6 +217,42 @@ class OrificeSection:
 
 
 @dataclass(frozen=True)
+class OrificeProfile:
+    """The orifice plane across the width, averaged over a window (module docstring): at
+    ``level`` (m), over ``snapshots`` snapshots from ``start`` to ``end`` (s), the time-mean bulk
+    density (nx,) kg/m^3 and the mass-weighted time-mean vertical velocity (nx,) m/s (negative
+    down) at the grid's column centres x (nx,) m; the orifice it belongs to, centre and width (m).
+    The plane's mass flux is -sum(bulk_density * vertical_velocity) * h, h the column spacing."""
+
+    start: float
+    end: float
+    snapshots: int
+    level: float
+    center: float
+    width: float
+    x: np.ndarray
+    bulk_density: np.ndarray
+    vertical_velocity: np.ndarray
+
+    @property
+    def spacing(self) -> float:
+        """The column spacing h (m)."""
+        return float(self.x[1] - self.x[0]) if self.x.size > 1 else math.nan
+
+    def flux(self, columns: np.ndarray) -> float:
+        """Mass flux (kg/s per m of depth, positive out) through the plane over the columns
+        selected by the boolean mask ``columns`` (nx,)."""
+        return float(-(self.bulk_density * self.vertical_velocity)[columns].sum() * self.spacing)
+
+    def central_columns(self) -> np.ndarray:
+        """The grid cells wholly inside the orifice's middle half, |x - centre| <= W/4 (as
+        ``orifice_section`` takes the cells wholly inside the orifice): where both codes'
+        grains fall freely."""
+        h = self.spacing
+        return np.abs(self.x - self.center) + 0.5 * h <= 0.25 * self.width + 1e-9 * h
+
+
+@dataclass(frozen=True)
 class WallZoneSpeed:
     """The wall-zone speed at one time (module docstring): level and band (m), the width beside
     each side wall (m), the mass-weighted vertical velocity (m/s, negative downward) over the
@@ -279,6 +322,7 @@ class Observables:
     orifice_sections: list[OrificeSection] = field(default_factory=list)
     mean_velocities: list[MeanVelocityProfile] = field(default_factory=list)
     wall_zones: list[WallZoneSpeed] = field(default_factory=list)
+    orifice_profile: OrificeProfile | None = None
 
 
 # ------------------------------------------------------------------ observables of fields
@@ -391,6 +435,27 @@ def orifice_section(fields: Fields, center: float, width: float, level: float) -
                           outflow_speed=speed, mass_flux=flux)
 
 
+def orifice_profile(series: Sequence[Fields], center: float, width: float, level: float) -> OrificeProfile:
+    """The orifice plane of ``series`` at ``level`` (m) across the width: bulk density and
+    rho v_y taken linear in y between grid rows (as ``orifice_section``), the density averaged
+    over the snapshots, the velocity sum(rho v_y) / sum(rho) over them (a mass-weighted time
+    mean, NaN where no mass passed); the orifice [center - width/2, center + width/2] (m) is
+    kept with it."""
+    if not series:
+        raise ValidationError("an orifice profile needs at least one snapshot")
+    y = series[0].grid.y
+    if not y[0] <= level <= y[-1]:
+        raise ValidationError(f"the orifice profile at {level * 1000:g} mm lies outside the fields' grid "
+                              f"({y[0] * 1000:.4g} to {y[-1] * 1000:.4g} mm)")
+    node = np.array([level])
+    density = np.sum([_linear_in_y(f.bulk_density, y, node)[0] for f in series], axis=0)
+    momentum = np.sum([_linear_in_y(f.bulk_density * f.velocity[:, :, 1], y, node)[0] for f in series], axis=0)
+    times = [float(f.time) for f in series]
+    return OrificeProfile(start=min(times), end=max(times), snapshots=len(times), level=float(level),
+                          center=float(center), width=float(width), x=series[0].grid.x,
+                          bulk_density=density / len(series), vertical_velocity=_ratio(momentum, density))
+
+
 def wall_zone_speed(fields: Fields, level: float, band: float, width: float,
                     orifice: tuple[float, float]) -> WallZoneSpeed:
     """The wall-zone and channel speeds of ``fields`` over [level - band, level + band] (m):
@@ -497,9 +562,12 @@ def observe(series: Sequence[Fields], discharge: Discharge, plan: Plan, source: 
     walls = [] if plan.orifice is None else [
         wall_zone_speed(pick(ordered, t, plan.time_tolerance, source), plan.bed + plan.wall_zone_level, plan.band,
                         plan.wall_zone_width, plan.orifice) for t in plan.wall_zone_times]
+    across = None if plan.orifice is None or not over_window else orifice_profile(
+        over_window, plan.orifice[0], plan.orifice[1], plan.bed + plan.orifice_level)
     return Observables(surfaces=surfaces, velocities=velocities, discharge=discharge,
                        steady=steady_rate(discharge, window), settled_density=settled,
-                       snapshots=snapshots, orifice_sections=sections, mean_velocities=means, wall_zones=walls)
+                       snapshots=snapshots, orifice_sections=sections, mean_velocities=means, wall_zones=walls,
+                       orifice_profile=across)
 
 
 # ------------------------------------------------------------------ particles -> fields
@@ -713,6 +781,9 @@ def observe_particle_run(folder: str | Path, grid: Grid, width: float, plan: Pla
 
 SURFACE_CSV, VELOCITY_CSV, DISCHARGE_CSV, STEADY_CSV = "surface.csv", "vertical_velocity.csv", "discharge.csv", "steady_rate.csv"
 ORIFICE_CSV, MEAN_VELOCITY_CSV, WALL_ZONE_CSV = "orifice_section.csv", "vertical_velocity_mean.csv", "wall_zone.csv"
+ORIFICE_PROFILE_CSV = "orifice_profile.csv"
+ORIFICE_PROFILE_COLUMNS = ("window_start_s", "window_end_s", "snapshots", "level_m", "orifice_center_m",
+                           "orifice_width_m", "x_m", "bulk_density_kg_per_m3", "vertical_velocity_m_per_s")
 WALL_ZONE_COLUMNS = ("time_s", "level_m", "band_m", "width_m", "wall_speed_m_per_s", "channel_speed_m_per_s")
 MEAN_VELOCITY_COLUMNS = ("window_start_s", "window_end_s", "snapshots", "level_m", "band_m", "x_m",
                          "vertical_velocity_m_per_s")
@@ -751,8 +822,9 @@ def write_observables(folder: str | Path, observables: Observables, snapshots: b
     """CSV and VTK of every observable into ``folder`` (created): surface.csv +
     surface_<k>.vtu + surface.pvd, vertical_velocity.csv + vertical_velocity_z<mm>mm.vtu,
     discharge.csv (the time series), steady_rate.csv, vertical_velocity_mean.csv (when the
-    plan has a window), orifice_section.csv (when it named an orifice) and wall_zone.csv (when
-    it has wall-zone times too); with
+    plan has a window), orifice_section.csv (when it named an orifice), orifice_profile.csv
+    (when it named an orifice and has a window) and wall_zone.csv (when it has wall-zone times
+    too); with
     ``snapshots`` also the fields at the plan's times (fields_<k>.vti + fields.pvd)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -788,6 +860,11 @@ def write_observables(folder: str | Path, observables: Observables, snapshots: b
         _write_csv(folder / ORIFICE_CSV, ORIFICE_COLUMNS,
                    ((o.time, o.level, o.width, o.span[0], o.span[1], o.bulk_density, o.outflow_speed, o.mass_flux)
                     for o in observables.orifice_sections))
+    if observables.orifice_profile is not None:
+        o = observables.orifice_profile
+        _write_csv(folder / ORIFICE_PROFILE_CSV, ORIFICE_PROFILE_COLUMNS,
+                   ((o.start, o.end, o.snapshots, o.level, o.center, o.width, x, rho, v)
+                    for x, rho, v in zip(o.x, o.bulk_density, o.vertical_velocity)))
     if observables.wall_zones:
         _write_csv(folder / WALL_ZONE_CSV, WALL_ZONE_COLUMNS,
                    ((w.time, w.level, w.band, w.width, w.wall_speed, w.channel_speed) for w in observables.wall_zones))
@@ -855,6 +932,21 @@ def read_orifice_sections(folder: str | Path) -> list[OrificeSection]:
                            span=(float(r.span_low_m), float(r.span_high_m)),
                            bulk_density=float(r.bulk_density_kg_per_m3), outflow_speed=float(r.outflow_speed_m_per_s),
                            mass_flux=float(r.mass_flux_kg_per_s_per_m)) for r in data.itertuples()]
+
+
+def read_orifice_profile(folder: str | Path) -> OrificeProfile | None:
+    """The orifice profile of ``folder/orifice_profile.csv``; None when the folder has none
+    (observed without an orifice or a time-mean window, or written before profiles existed)."""
+    path = Path(folder) / ORIFICE_PROFILE_CSV
+    if not path.is_file():
+        return None
+    data = _columns(path, ORIFICE_PROFILE_COLUMNS)
+    x, density, velocity = _arrays(data, "x_m", "bulk_density_kg_per_m3", "vertical_velocity_m_per_s")
+    first = data.iloc[0]
+    return OrificeProfile(start=float(first["window_start_s"]), end=float(first["window_end_s"]),
+                          snapshots=int(first["snapshots"]), level=float(first["level_m"]),
+                          center=float(first["orifice_center_m"]), width=float(first["orifice_width_m"]),
+                          x=x, bulk_density=density, vertical_velocity=velocity)
 
 
 def read_wall_zones(folder: str | Path) -> list[WallZoneSpeed]:

@@ -289,6 +289,42 @@ def plot_wall_zones(folder: Path, cases: list[dict], path: Path):
     return _save(figure, path)
 
 
+def plot_orifice_profiles(folder: Path, cases: list[dict], path: Path):
+    """The orifice plane across the width, time-mean over the window: bulk density over each
+    code's settled density (left) and downward speed (right) against x, the DEM and each
+    complete case, the orifice's edges and its middle half marked. Writes ``path`` and its PDF."""
+    plt = _pyplot()
+    figure, (density_axis, speed_axis) = plt.subplots(1, 2, figsize=(9.0, 3.6))
+    reference = obs.read_orifice_profile(folder / "data" / "reference")
+    series = [(DEM_STYLE["label"], DEM_STYLE, folder / "data" / "reference")]
+    complete = _complete_cases(cases)
+    for colour, case in zip(_colours(len(complete)), complete):
+        series.append((f"WC-MPS {case['setting']}", {"color": colour, **WCMPS_LINE}, folder / "data" / case["case"]))
+    for label, style, data in series:
+        profile = obs.read_orifice_profile(data)
+        if profile is None:
+            continue
+        settled = obs.read_steady(data)[1]
+        density_axis.plot(profile.x * 1000, profile.bulk_density / settled, **{**style, "label": label})
+        speed_axis.plot(profile.x * 1000, -profile.vertical_velocity, **{**style, "label": label})
+    for axis in (density_axis, speed_axis):
+        for edge in (-0.5, 0.5):
+            axis.axvline((reference.center + edge * reference.width) * 1000, color="0.5", lw=0.8)
+        for edge in (-0.25, 0.25):
+            axis.axvline((reference.center + edge * reference.width) * 1000, color="0.7", lw=0.8, ls=":")
+        axis.set_xlim((reference.center - reference.width) * 1000, (reference.center + reference.width) * 1000)
+        axis.set_xlabel("x (mm)")
+        axis.tick_params(labelsize=TICK_SIZE)
+    density_axis.set_ylabel("bulk density / settled")
+    speed_axis.set_ylabel("downward speed (m/s)")
+    density_axis.set_title(f"orifice plane, {reference.level * 1000:g} mm above the bed, mean over "
+                           f"{reference.start:g}-{reference.end:g} s", fontsize=8)
+    speed_axis.set_title("solid: the orifice's edges; dotted: its middle half", fontsize=8)
+    speed_axis.legend(fontsize=7)
+    figure.tight_layout()
+    return _save(figure, path)
+
+
 def _snapshot_times(folder: Path) -> list[float]:
     """The times (s) the snapshot figure shows: those of the reference's surface profiles."""
     return sorted({round(s.time, 9) for s in obs.read_surfaces(folder / "data" / "reference")})
@@ -640,6 +676,29 @@ def _orifice_table(rows: list[dict]) -> Table:
                      "mass flux (kg/s/m)", "density ratio", "speed ratio", "flux ratio"), body)
 
 
+def _orifice_profile_caption(row: dict) -> str:
+    return ("Where across the orifice: the same plane, time-mean over "
+            f"t = {number(row['window_start_s']):g}-{number(row['window_end_s']):g} s, split into the "
+            f"orifice's middle half (the {number(row['central_span_m']) * 1000:g} mm of grid cells wholly within a "
+            "quarter of its width of its centre, where the grains fall freely) and the rest of the plane "
+            "(the edges, where the kernel also spreads the jet sideways). density / settled and the "
+            "downward speed are the middle half's; each ratio is the case's over the DEM's; the two fluxes "
+            "add up to the plane's.")
+
+
+def _orifice_profile_table(rows: list[dict]) -> Table:
+    body = [(row["case"], row["setting"], _figure_number(row["central_density_over_settled"], "{:.3f}"),
+             _figure_number(row["central_speed_m_per_s"], "{:.3f}"),
+             _figure_number(row["central_flux_kg_per_s_per_m"], "{:.2f}"),
+             _figure_number(row["edge_flux_kg_per_s_per_m"], "{:.2f}"),
+             _figure_number(row["central_density_ratio"], "{:.3f}"), _figure_number(row["central_speed_ratio"], "{:.3f}"),
+             _figure_number(row["central_flux_ratio"], "{:.3f}"), _figure_number(row["edge_flux_ratio"], "{:.3f}"))
+            for row in rows]
+    return Table.of(("case", "setting", "middle: density / settled", "middle: speed (m/s)", "middle flux (kg/s/m)",
+                     "edge flux (kg/s/m)", "middle density ratio", "middle speed ratio", "middle flux ratio",
+                     "edge flux ratio"), body)
+
+
 def _wall_zone_caption(row: dict) -> str:
     return ("Do the grains beside the side walls keep moving? The mass-weighted downward speed over "
             "the grid columns within the wall-zone width of either side wall, at the wall-zone height "
@@ -700,6 +759,12 @@ def blocks(folder: Path) -> list:
     orifice = read_table(folder / "orifice.csv")
     if orifice:
         content += [Heading("Through the orifice"), Paragraph(_orifice_caption(orifice[0])), _orifice_table(orifice)]
+    across = read_table(folder / "orifice_profile.csv")
+    if across:
+        plot_orifice_profiles(folder, cases, folder / "orifice_profile.png")
+        content += [Paragraph(_orifice_profile_caption(across[0])), _orifice_profile_table(across),
+                    Figure("orifice_profile.png", "The orifice plane across the width: bulk density and downward "
+                                                  "speed, time-mean, DEM against WC-MPS.")]
     wall_zone = read_table(folder / "wall_zone.csv")
     if wall_zone:
         plot_wall_zones(folder, cases, folder / "wall_zone.png")

@@ -23,7 +23,7 @@ from wcmps import cli
 
 from .conftest import END_TIME, reference_from_run
 
-FIGURES = ("surfaces.png", "velocity.png", "discharge.png", "snapshots.png", "wall_zone.png")
+FIGURES = ("surfaces.png", "velocity.png", "discharge.png", "snapshots.png", "wall_zone.png", "orifice_profile.png")
 
 
 def read_csv(path):
@@ -178,6 +178,27 @@ def test_the_orifice_table_splits_the_flux_and_a_reproduced_case_matches_it(loca
                  if "flux ratio" in t[0])
     assert [shown[0] for shown in table[1:]] == [row["case"] for row in rows]
     assert table[2][table[0].index("mass flux (kg/s/m)")] == f"{float(same['mass_flux_kg_per_s_per_m']):.2f}"
+
+
+def test_the_orifice_profile_table_splits_the_plane_flux_and_a_reproduced_case_matches_it(local_campaign):
+    """orifice_profile.csv: the DEM row first; each code's middle-half flux and edge flux add up
+    to its plane flux (the time-mean of the sections' fluxes over the same snapshots would be
+    the same number, but the profile's window is the velocity window, so the check is against
+    the profile itself); the case with the reference's settings gives ratios of 1 up to the
+    float32 storage of the reference fields; the report shows the table and the figure."""
+    _, out = local_campaign
+    rows = read_csv(out / "report" / "orifice_profile.csv")
+    assert [row["case"] for row in rows] == ["DEM reference", "same", "cfl_0.4"]
+    for row, data in zip(rows, ("reference", "same", "cfl_0.4")):
+        profile = obs.read_orifice_profile(out / "report" / "data" / data)
+        whole = profile.flux(np.ones(profile.x.size, dtype=bool))
+        assert float(row["central_flux_kg_per_s_per_m"]) + float(row["edge_flux_kg_per_s_per_m"]) == pytest.approx(
+            whole, rel=1e-8)
+        assert float(row["window_start_s"]) == pytest.approx(0.05) and float(row["window_end_s"]) == pytest.approx(0.1)
+    for column in ("central_density_ratio", "central_speed_ratio", "central_flux_ratio", "edge_flux_ratio"):
+        assert float(rows[1][column]) == pytest.approx(1.0, abs=1e-5), column
+    page = (out / "report" / "report.md").read_text()
+    assert "middle flux ratio" in page and "orifice_profile.png" in page
 
 
 def test_the_wall_zone_table_compares_the_sides_speed_and_a_reproduced_case_matches_it(local_campaign):

@@ -417,6 +417,53 @@ def test_orifice_sections_round_trip_through_csv(tmp_path):
     assert not (plain / obs.ORIFICE_CSV).exists() and obs.read_orifice_sections(plain) == []
 
 
+def test_orifice_profile_of_two_jets_is_their_mass_weighted_mean():
+    """Known answer: two snapshots of the jet, one at 0.2 and one at 0.4 m/s down, at the same
+    density: the mean density is that density, the mass-weighted mean speed 0.3 m/s in the
+    moving columns and 0 elsewhere; the plane flux is their mean flux; the middle half is the
+    cells wholly within 10 mm of the centre (9 columns of 2 mm: 66-84 mm)."""
+    fields = [jet(speed=0.2), jet(speed=0.4)]
+    fields = [Fields(time=t, grid=f.grid, depth=f.depth, solid_fraction=f.solid_fraction, bulk_density=f.bulk_density,
+                     velocity=f.velocity) for t, f in zip((0.4, 0.5), fields)]
+    profile = obs.orifice_profile(fields, center=0.075, width=0.04, level=0.002)
+    assert (profile.start, profile.end, profile.snapshots) == (0.4, 0.5, 2)
+    np.testing.assert_allclose(profile.bulk_density, 0.82 * RHO, rtol=1e-12)
+    moving = np.abs(GRID.x - 0.075) < 0.019
+    np.testing.assert_allclose(profile.vertical_velocity[moving], -0.3, rtol=1e-12)
+    np.testing.assert_allclose(profile.vertical_velocity[~moving], 0.0, atol=1e-15)
+    whole = np.ones(GRID.nx, dtype=bool)
+    assert profile.flux(whole) == pytest.approx(0.82 * RHO * 0.3 * 0.038, rel=1e-12)
+    central = profile.central_columns()
+    assert central.sum() == 9 and GRID.x[central].min() == pytest.approx(0.067, abs=1e-9)
+    assert profile.flux(central) == pytest.approx(0.82 * RHO * 0.3 * 0.018, rel=1e-12)
+    with pytest.raises(ValidationError, match="the orifice profile at 500 mm lies outside the fields' grid"):
+        obs.orifice_profile(fields, center=0.075, width=0.04, level=0.5)
+    with pytest.raises(ValidationError, match="needs at least one snapshot"):
+        obs.orifice_profile([], center=0.075, width=0.04, level=0.002)
+
+
+def test_orifice_profile_round_trips_through_csv_and_needs_a_window(tmp_path):
+    fields = [jet(speed=0.1 * k) for k in (1, 2, 3)]
+    fields = [Fields(time=t, grid=f.grid, depth=f.depth, solid_fraction=f.solid_fraction, bulk_density=f.bulk_density,
+                     velocity=f.velocity) for t, f in zip((0.0, 0.4, 0.5), fields)]
+    plan = obs.Plan(surface_times=(0.4, 0.5), velocity_time=0.5, orifice=(0.075, 0.04), velocity_window_times=(0.4, 0.5))
+    observed = obs.observe(fields, discharge_with_rate(), plan, "synthetic")
+    written = observed.orifice_profile
+    assert (written.start, written.end, written.snapshots) == (0.4, 0.5, 2)
+    folder = obs.write_observables(tmp_path / "obs", observed)
+    read = obs.read_orifice_profile(folder)
+    assert (read.start, read.end, read.snapshots, read.level, read.center, read.width) == pytest.approx(
+        (written.start, written.end, written.snapshots, written.level, written.center, written.width), rel=1e-8)
+    np.testing.assert_allclose(read.bulk_density, written.bulk_density, rtol=1e-8)
+    np.testing.assert_allclose(read.vertical_velocity, written.vertical_velocity, rtol=1e-8, atol=1e-15)
+    # no window (or no orifice): no profile written, none read back
+    bare = obs.observe(fields, discharge_with_rate(), obs.Plan(surface_times=(0.4, 0.5), velocity_time=0.5,
+                                                               orifice=(0.075, 0.04)), "synthetic")
+    assert bare.orifice_profile is None
+    plain = obs.write_observables(tmp_path / "plain", bare)
+    assert not (plain / obs.ORIFICE_PROFILE_CSV).exists() and obs.read_orifice_profile(plain) is None
+
+
 # ------------------------------------------------------------------ wall-zone speed
 
 
