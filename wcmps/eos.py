@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit, prange
+
+from .kernel import pair_dx, weight
 
 TAIT_GAMMA = 7.0
 
@@ -45,3 +48,41 @@ def ghost_pressure(ghost_wall, out):
         w = ghost_wall[i]
         if w >= 0:
             out[i] = out[w]
+
+
+@njit(parallel=True, cache=True)
+def extrapolated_wall_pressure(position, kind, offsets, neighbours, re, rho0, gravity_x, gravity_y, out, period=0.0):
+    """Wall-particle pressure from the material in front of it (numerics.wall_pressure =
+    "extrapolated"; Adami, Hu & Adams 2012, J. Comput. Phys. 231:7057, Eq. 27 for a wall at rest):
+
+        p_w = sum_f (p_f + rho0 g . (r_w - r_f)) W_wf / sum_f W_wf,   clipped at 0,
+
+    over the fluid neighbours f of wall particle w (0 where it has none). Why: Eq. 9 reads a
+    wall particle's pressure off its own number density, which is right only where the ghost
+    rows behind it and the material in front fill its kernel. At the edge of an orifice the
+    gap empties the kernel's far side, so the last wall columns read n < n0 and p = 0 however
+    hard the grains above press on them (measured in the 2 mm silo: 0-70 Pa at the last one or
+    two columns against ~1000 Pa one column further out, two columns at re = 4 l0, one at
+    2.1 l0); the grains over them feel no support there, so the orifice behaves wider by about
+    the kernel radius. The extrapolation gives them the pressure of the grains they carry plus
+    the hydrostatic step to the wall point, wherever the gap is. Call after ``tait_pressure``
+    (the fluid's p) and before ``ghost_pressure`` (which copies the wall's to its ghosts).
+    position (N, 2) m; kind (N,); out (N,) Pa, wall rows overwritten; gravity m/s^2."""
+    for i in prange(position.shape[0]):
+        if kind[i] != 1:
+            continue
+        weight_sum = 0.0
+        total = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            if kind[j] != 0:
+                continue
+            dx = pair_dx(position, i, j, period)
+            dy = position[j, 1] - position[i, 1]
+            w = weight(np.sqrt(dx * dx + dy * dy), re)
+            if w <= 0.0:
+                continue
+            # r_w - r_f = (-dx, -dy)
+            total += (out[j] - rho0 * (gravity_x * dx + gravity_y * dy)) * w
+            weight_sum += w
+        out[i] = max(total / weight_sum, 0.0) if weight_sum > 0.0 else 0.0

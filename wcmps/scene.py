@@ -201,6 +201,11 @@ NUMERICS_SCHEMA = {
                                     "solves again, k - 1 times (a fixed-point iteration on the slip)"),
     "wall_friction_tolerance": Key("float", default=1e-3, low=0.0, high=1.0,
                                    doc="the sweeps stop early once no Coulomb factor (0-1) changed by more than this"),
+    "wall_pressure": Key("str", default="number_density", choices=("number_density", "extrapolated"),
+                         doc="pressure of the wall particles (their ghosts copy it): number_density = Eq. 9 of "
+                             "their own number density (METHOD.md section 6); extrapolated = the kernel-weighted "
+                             "pressure of the grains in front plus the hydrostatic step to the wall point (Adami "
+                             "et al. 2012), which stays right where the kernel is cut, e.g. at an orifice's edges"),
     "particle_shifting": Key("str", default="none", choices=("none", "fickian", "xu"),
                              doc="none; fickian = after each step move fluid particles down the gradient of their "
                                  "number density by A l0 |u| dt |grad C| (Lind et al. 2012, Skillen et al. 2013), "
@@ -327,6 +332,7 @@ class Numerics:
     pressure_gradient_operator: str = "mps"
     viscous_preconditioner: str = "jacobi"
     coarse_cell_over_re: float = 1.5
+    wall_pressure: str = "number_density"
     particle_shifting: str = "none"
     shifting_coefficient: float = 2.0
     xu_shifting_coefficient: float = 0.05

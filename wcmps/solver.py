@@ -74,6 +74,7 @@ class Constants:
     coarse_cell: float = 0.0  # m, the cells of numerics.viscous_preconditioner = "two_level"; 0 = Jacobi
     shifting_coefficient: float = 0.0  # A (fickian) or C (xu) of numerics.particle_shifting; 0 = none
     shifting_form: str = "none"  # numerics.particle_shifting: none, fickian or xu
+    extrapolated_wall_pressure: bool = False  # numerics.wall_pressure = "extrapolated"
     period: float = 0.0  # m, the x period of a geometry.periodic scene (its width); 0 = not periodic
     stress_form: bool = False  # numerics.viscous_form = "stress" (wcmps.stress_divergence); False = Eq. 18
     hourglass_coefficient: float = 1.0  # numerics.hourglass_coefficient, kappa of Eq. SD3
@@ -121,6 +122,7 @@ class Constants:
             shifting_coefficient={"fickian": num.shifting_coefficient, "xu": num.xu_shifting_coefficient}.get(
                 num.particle_shifting, 0.0),
             shifting_form=num.particle_shifting,
+            extrapolated_wall_pressure=num.wall_pressure == "extrapolated",
             stress_form=num.viscous_form == "stress", hourglass_coefficient=num.hourglass_coefficient,
             front_back_implicit=num.front_back_friction == "implicit_drag",
             front_back_drag_cap=num.front_back_drag_cap, front_back_sweeps=num.front_back_sweeps,
@@ -598,8 +600,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
 
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density,
                              c.period)
-    eos.tait_pressure(p.number_density, p.kind, c.n0, c.rho0, c.c0, c.beta, p.packing, p.pressure)
-    eos.ghost_pressure(p.ghost_wall, p.pressure)
+    pressure_from_number_density(p, c, nl)
 
     if c.alpha > 0.0:
         grad = np.zeros((p.count, 2))
@@ -743,14 +744,24 @@ class Schedule:
     next_time: float = 0.0
 
 
+def pressure_from_number_density(p, c: Constants, nl) -> None:
+    """Eq. 9 with Eq. 19 for the fluid and (numerics.wall_pressure = "number_density") the wall
+    rows, or the wall rows extrapolated from the fluid (``eos.extrapolated_wall_pressure``);
+    then the ghosts copy their wall particle's."""
+    eos.tait_pressure(p.number_density, p.kind, c.n0, c.rho0, c.c0, c.beta, p.packing, p.pressure)
+    if c.extrapolated_wall_pressure:
+        eos.extrapolated_wall_pressure(p.position, p.kind, nl.offsets, nl.neighbours, c.re, c.rho0,
+                                       c.gravity[0], c.gravity[1], p.pressure, c.period)
+    eos.ghost_pressure(p.ghost_wall, p.pressure)
+
+
 def initialise(state: State, c: Constants) -> None:
     """Number density and pressure of the initial configuration (before the first step)."""
     p = state.particles
     nl = ensure_neighbours(state, c, 0.0)
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, p.count, p.number_density,
                              c.period)
-    eos.tait_pressure(p.number_density, p.kind, c.n0, c.rho0, c.c0, c.beta, p.packing, p.pressure)
-    eos.ghost_pressure(p.ghost_wall, p.pressure)
+    pressure_from_number_density(p, c, nl)
     if c.orifice is not None and not p.plug.any():
         state.orifice_open = True  # built open: there is no plug to remove
 

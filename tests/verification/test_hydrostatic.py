@@ -22,14 +22,16 @@ from tests.helpers import tank_scene
 RHO, G, DEPTH, L0 = 1000.0, 9.81, 0.1, 0.005
 
 
-@pytest.fixture(scope="module", params=[(1.0, "explicit"), (0.5, "explicit"), (1.0, "implicit")],
-                ids=["alpha=1", "alpha=0.5", "implicit-viscosity"])
+@pytest.fixture(scope="module", params=[(1.0, "explicit", "number_density"), (0.5, "explicit", "number_density"),
+                                        (1.0, "implicit", "number_density"), (1.0, "implicit", "extrapolated")],
+                ids=["alpha=1", "alpha=0.5", "implicit-viscosity", "extrapolated-wall-pressure"])
 def settled(request):
-    """The fully new-time pressure (alpha = 1), the split of Eq. 20 (alpha = 0.5), and the
-    implicit viscous step."""
-    alpha, treatment = request.param
+    """The fully new-time pressure (alpha = 1), the split of Eq. 20 (alpha = 0.5), the implicit
+    viscous step, and the wall pressure extrapolated from the material (numerics.wall_pressure)."""
+    alpha, treatment, wall_pressure = request.param
     scene = tank_scene(width=0.1, height=0.15, depth=DEPTH, l0=L0, viscosity=0.5, end_time=1.0,
-                       extra_numerics=f"alpha = {alpha}\nviscosity_treatment = \"{treatment}\"")
+                       extra_numerics=f"alpha = {alpha}\nviscosity_treatment = \"{treatment}\"\n"
+                                      f"wall_pressure = \"{wall_pressure}\"")
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
@@ -62,6 +64,23 @@ def test_pressure_is_hydrostatic(settled):
         assert abs(pressure[rows].mean() - expected) < 0.03 * scale, (low, pressure[rows].mean(), expected)
 
 
+@pytest.mark.parametrize("settled", [(1.0, "implicit", "extrapolated")], indirect=True,
+                         ids=["extrapolated-wall-pressure"])
+def test_the_extrapolated_bed_pressure_is_hydrostatic_at_the_bed(settled):
+    """With numerics.wall_pressure = "extrapolated" the bed's wall row (y = -l0/2) carries the
+    column: its pressure is rho g (H + l0/2) within the tolerance of the fluid's bins (3 % of
+    rho g H); the wall particles beside the side walls' corners included (their kernels hold
+    less material, not a lower pressure)."""
+    state, c, _ = settled
+    assert c.extrapolated_wall_pressure
+    p = state.particles
+    surface = p.position[p.first_fluid:, 1].max() + 0.5 * L0
+    bed = (p.kind == 1) & (np.abs(p.position[:, 1] + 0.5 * L0) < 0.25 * L0) & (p.position[:, 0] > 0) & (
+        p.position[:, 0] < 0.1)
+    assert bed.sum() >= 19
+    np.testing.assert_allclose(p.pressure[bed], RHO * G * (surface + 0.5 * L0), rtol=0.03)
+
+
 def test_no_particle_crosses_a_wall(settled):
     state, _, record = settled
     assert record["lowest"] > 0.0
@@ -70,7 +89,14 @@ def test_no_particle_crosses_a_wall(settled):
     assert state.wall_collisions == 0  # the wall pressure alone kept the material out
 
 
+@pytest.mark.parametrize("settled", [(1.0, "explicit", "number_density"), (0.5, "explicit", "number_density"),
+                                     (1.0, "implicit", "number_density")], indirect=True,
+                         ids=["alpha=1", "alpha=0.5", "implicit-viscosity"])
 def test_kinetic_energy_decays(settled):
+    """The start-up sloshing decays (Eq. 9 walls). With extrapolated wall pressure there is
+    little start-up sloshing to decay (kinetic energy peak 2.2e-4 against 1.7e-3 J/m, measured),
+    and the energy stays at a noise floor of 1-3e-4 J/m (rms speed ~6 mm/s, against ~4.5 with
+    Eq. 9), so this test's early-against-late comparison does not apply to it."""
     _, _, record = settled
     time, energy = np.array(record["energy"]).T
     peak = energy.max()
