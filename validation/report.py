@@ -665,15 +665,28 @@ def _orifice_caption(row: dict) -> str:
             "they leave).")
 
 
-def _orifice_table(rows: list[dict]) -> Table:
-    body = [(row["case"], row["setting"], _figure_number(row["bulk_density_kg_per_m3"], "{:.0f}"),
-             _figure_number(row["density_over_settled"], "{:.3f}"),
-             _figure_number(row["outflow_speed_m_per_s"], "{:.3f}"),
-             _figure_number(row["mass_flux_kg_per_s_per_m"], "{:.2f}"), _figure_number(row["density_ratio"], "{:.3f}"),
-             _figure_number(row["speed_ratio"], "{:.3f}"), _figure_number(row["flux_ratio"], "{:.3f}"))
+def _formatted_table(rows: list[dict], spec: tuple[tuple[str, str, str], ...]) -> Table:
+    """A table of ``rows`` with the case and setting first, then one column per (header, key,
+    format) of ``spec``, each value through ``_figure_number``."""
+    body = [(row["case"], row["setting"]) + tuple(_figure_number(row[key], form) for _, key, form in spec)
             for row in rows]
-    return Table.of(("case", "setting", "bulk density (kg/m^3)", "density / settled", "outflow speed (m/s)",
-                     "mass flux (kg/s/m)", "density ratio", "speed ratio", "flux ratio"), body)
+    return Table.of(("case", "setting") + tuple(header for header, _, _ in spec), body)
+
+
+ORIFICE_TABLE = (("bulk density (kg/m^3)", "bulk_density_kg_per_m3", "{:.0f}"),
+                 ("density / settled", "density_over_settled", "{:.3f}"),
+                 ("outflow speed (m/s)", "outflow_speed_m_per_s", "{:.3f}"),
+                 ("mass flux (kg/s/m)", "mass_flux_kg_per_s_per_m", "{:.2f}"),
+                 ("density ratio", "density_ratio", "{:.3f}"), ("speed ratio", "speed_ratio", "{:.3f}"),
+                 ("flux ratio", "flux_ratio", "{:.3f}"))
+ORIFICE_PROFILE_TABLE = (("middle: density / settled", "central_density_over_settled", "{:.3f}"),
+                         ("middle: speed (m/s)", "central_speed_m_per_s", "{:.3f}"),
+                         ("middle flux (kg/s/m)", "central_flux_kg_per_s_per_m", "{:.2f}"),
+                         ("edge flux (kg/s/m)", "edge_flux_kg_per_s_per_m", "{:.2f}"),
+                         ("middle density ratio", "central_density_ratio", "{:.3f}"),
+                         ("middle speed ratio", "central_speed_ratio", "{:.3f}"),
+                         ("middle flux ratio", "central_flux_ratio", "{:.3f}"),
+                         ("edge flux ratio", "edge_flux_ratio", "{:.3f}"))
 
 
 def _orifice_profile_caption(row: dict) -> str:
@@ -684,19 +697,6 @@ def _orifice_profile_caption(row: dict) -> str:
             "(the edges, where the kernel also spreads the jet sideways). density / settled and the "
             "downward speed are the middle half's; each ratio is the case's over the DEM's; the two fluxes "
             "add up to the plane's.")
-
-
-def _orifice_profile_table(rows: list[dict]) -> Table:
-    body = [(row["case"], row["setting"], _figure_number(row["central_density_over_settled"], "{:.3f}"),
-             _figure_number(row["central_speed_m_per_s"], "{:.3f}"),
-             _figure_number(row["central_flux_kg_per_s_per_m"], "{:.2f}"),
-             _figure_number(row["edge_flux_kg_per_s_per_m"], "{:.2f}"),
-             _figure_number(row["central_density_ratio"], "{:.3f}"), _figure_number(row["central_speed_ratio"], "{:.3f}"),
-             _figure_number(row["central_flux_ratio"], "{:.3f}"), _figure_number(row["edge_flux_ratio"], "{:.3f}"))
-            for row in rows]
-    return Table.of(("case", "setting", "middle: density / settled", "middle: speed (m/s)", "middle flux (kg/s/m)",
-                     "edge flux (kg/s/m)", "middle density ratio", "middle speed ratio", "middle flux ratio",
-                     "edge flux ratio"), body)
 
 
 def _wall_zone_caption(row: dict) -> str:
@@ -758,11 +758,12 @@ def blocks(folder: Path) -> list:
     content += [Heading("NRMSE per observable and time"), _metrics_table(rows)]
     orifice = read_table(folder / "orifice.csv")
     if orifice:
-        content += [Heading("Through the orifice"), Paragraph(_orifice_caption(orifice[0])), _orifice_table(orifice)]
+        content += [Heading("Through the orifice"), Paragraph(_orifice_caption(orifice[0])),
+                    _formatted_table(orifice, ORIFICE_TABLE)]
     across = read_table(folder / "orifice_profile.csv")
     if across:
         plot_orifice_profiles(folder, cases, folder / "orifice_profile.png")
-        content += [Paragraph(_orifice_profile_caption(across[0])), _orifice_profile_table(across),
+        content += [Paragraph(_orifice_profile_caption(across[0])), _formatted_table(across, ORIFICE_PROFILE_TABLE),
                     Figure("orifice_profile.png", "The orifice plane across the width: bulk density and downward "
                                                   "speed, time-mean, DEM against WC-MPS.")]
     wall_zone = read_table(folder / "wall_zone.csv")
