@@ -61,11 +61,12 @@ def extrapolated_wall_pressure(position, kind, offsets, neighbours, re, rho0, gr
     wall particle's pressure off its own number density, which is right only where the ghost
     rows behind it and the material in front fill its kernel. At the edge of an orifice the
     gap empties the kernel's far side, so the last wall columns read n < n0 and p = 0 however
-    hard the grains above press on them (measured in the 2 mm silo: 0-70 Pa at the last one or
-    two columns against ~1000 Pa one column further out, two columns at re = 4 l0, one at
-    2.1 l0); the grains over them feel no support there, so the orifice behaves wider by about
-    the kernel radius. The extrapolation gives them the pressure of the grains they carry plus
-    the hydrostatic step to the wall point, wherever the gap is. Call after ``tait_pressure``
+    hard the grains above press on them (measured in the 2 mm silo: 0-70 Pa at the last column
+    at re = 2.1 l0 and the last two at 4.0 l0, against 670-1900 Pa 3-25 mm further out), and
+    the grains over them lose their support from below. The extrapolation gives them the
+    pressure of the grains they carry plus the hydrostatic step to the wall point, wherever the
+    gap is (in that silo it takes about 40 % off the kernel radius's effect on the rate,
+    benchmarks/measured/session20_2026-12-23.md). Call after ``tait_pressure``
     (the fluid's p) and before ``ghost_pressure`` (which copies the wall's to its ghosts).
     position (N, 2) m; kind (N,); out (N,) Pa, wall rows overwritten; gravity m/s^2."""
     for i in prange(position.shape[0]):
