@@ -413,22 +413,31 @@ def mean_velocity_profile(series: Sequence[Fields], level: float, band: float = 
                                band=float(band), x=series[0].grid.x, vertical_velocity=_ratio(momentum, mass))
 
 
+def _plane(fields: Fields, level: float, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """bulk_density and rho v_y (nx,) at height ``level`` (m), linear in y between grid rows;
+    a one-line ValidationError naming ``what`` when the level is outside the grid."""
+    y = fields.grid.y
+    if not y[0] <= level <= y[-1]:
+        raise ValidationError(f"the {what} at {level * 1000:g} mm lies outside the fields' grid "
+                              f"({y[0] * 1000:.4g} to {y[-1] * 1000:.4g} mm)")
+    node = np.array([level])
+    return (_linear_in_y(fields.bulk_density, y, node)[0],
+            _linear_in_y(fields.bulk_density * fields.velocity[:, :, 1], y, node)[0])
+
+
 def orifice_section(fields: Fields, center: float, width: float, level: float) -> OrificeSection:
     """The orifice section of ``fields`` at ``level`` (m) for the orifice [center - width/2,
     center + width/2] (m): mean bulk density over the grid cells wholly inside it, the mass
     flux over all columns, and the outflow speed flux / (density width) (module docstring).
     bulk_density and rho v_y are taken linear in y between grid rows."""
-    x, y, h = fields.grid.x, fields.grid.y, fields.grid.spacing
-    if not y[0] <= level <= y[-1]:
-        raise ValidationError(f"the orifice section at {level * 1000:g} mm lies outside the fields' grid "
-                              f"({y[0] * 1000:.4g} to {y[-1] * 1000:.4g} mm)")
+    x, h = fields.grid.x, fields.grid.spacing
+    plane_density, plane_momentum = _plane(fields, level, "orifice section")
     columns = np.abs(x - center) + 0.5 * h <= 0.5 * width + 1e-9 * h
     if not columns.any():
         raise ValidationError(f"no grid cell lies wholly inside the orifice {center * 1000:g} +- {width * 500:g} mm "
                               f"(grid spacing {h * 1000:g} mm)")
-    node = np.array([level])
-    density = float(_linear_in_y(fields.bulk_density, y, node)[0, columns].mean())
-    flux = float(-_linear_in_y(fields.bulk_density * fields.velocity[:, :, 1], y, node)[0].sum() * h)
+    density = float(plane_density[columns].mean())
+    flux = float(-plane_momentum.sum() * h)
     span = (float(x[columns][0] - 0.5 * h), float(x[columns][-1] + 0.5 * h))
     speed = flux / (density * width) if density > 0.0 else math.nan
     return OrificeSection(time=fields.time, level=float(level), width=float(width), span=span, bulk_density=density,
@@ -443,13 +452,9 @@ def orifice_profile(series: Sequence[Fields], center: float, width: float, level
     kept with it."""
     if not series:
         raise ValidationError("an orifice profile needs at least one snapshot")
-    y = series[0].grid.y
-    if not y[0] <= level <= y[-1]:
-        raise ValidationError(f"the orifice profile at {level * 1000:g} mm lies outside the fields' grid "
-                              f"({y[0] * 1000:.4g} to {y[-1] * 1000:.4g} mm)")
-    node = np.array([level])
-    density = np.sum([_linear_in_y(f.bulk_density, y, node)[0] for f in series], axis=0)
-    momentum = np.sum([_linear_in_y(f.bulk_density * f.velocity[:, :, 1], y, node)[0] for f in series], axis=0)
+    planes = [_plane(fields, level, "orifice profile") for fields in series]
+    density = np.sum([rho for rho, _ in planes], axis=0)
+    momentum = np.sum([q for _, q in planes], axis=0)
     times = [float(f.time) for f in series]
     return OrificeProfile(start=min(times), end=max(times), snapshots=len(times), level=float(level),
                           center=float(center), width=float(width), x=series[0].grid.x,
