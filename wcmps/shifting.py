@@ -69,10 +69,13 @@ MAX_SHIFT = 0.1  # largest shift per step, in l0 (a tenth of a spacing: the latt
 
 
 @njit(parallel=True, cache=True)
-def concentration_gradient(position, offsets, neighbours, re, n0, start, stop, out, period=0.0):
+def concentration_gradient(position, offsets, neighbours, re, n0, start, stop, out, period=0.0, rows=None):
     """grad C_i = (1/n0) sum_j 3 (1 - r_ij/re)^2 / re * r_ij / r_ij (1/m), the gradient of
-    n_i / n0 with respect to r_i (Eq. 4's kernel). out: (N, 2), rows start <= i < stop."""
+    n_i / n0 with respect to r_i (Eq. 4's kernel). out: (N, 2), rows start <= i < stop, or only
+    those where ``rows`` (N,) bool is true (the others left as they are)."""
     for i in prange(start, stop):
+        if rows is not None and not rows[i]:
+            continue
         gx = 0.0
         gy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
@@ -125,34 +128,35 @@ def fickian_displacement(velocity, gradient, coefficient, l0, dt, start, stop, o
 def xu_displacement(position, offsets, neighbours, re, scale, start, stop, out, period=0.0):
     """delta r_i = scale * sum_j (rbar_i / r_ij)^2 (r_i - r_j) / r_ij (m), Xu et al. 2009's Eq. 35
     with scale = C |u|_max dt (m); rbar_i = the mean distance to the neighbours within re (wall and
-    ghost particles count, so a wall repels). position: (N, 2) m; out: (N, 2)."""
+    ghost particles count, so a wall repels). position: (N, 2) m; out: (N, 2).
+
+    rbar_i^2 is the same for every pair of row i, so it multiplies the sum once:
+    delta r_i = -scale rbar_i^2 sum_j r_ij / |r_ij|^3 (r_ij = r_j - r_i), and one pass over the
+    neighbours gathers both sums (the two-pass form took 2.3x as long on the 2 mm silo, session 21)."""
     for i in prange(start, stop):
         total = 0.0
         count = 0
+        sx = 0.0
+        sy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
             dx = pair_dx(position, i, j, period)
             dy = position[j, 1] - position[i, 1]
-            r = math.sqrt(dx * dx + dy * dy)
-            if 0.0 < r < re:
+            r2 = dx * dx + dy * dy
+            if 0.0 < r2 < re * re:
+                r = math.sqrt(r2)
                 total += r
                 count += 1
-        rx = 0.0
-        ry = 0.0
+                f = 1.0 / (r2 * r)
+                sx += f * dx
+                sy += f * dy
         if count > 0:
             mean2 = (total / count) ** 2
-            for k in range(offsets[i], offsets[i + 1]):
-                j = neighbours[k]
-                dx = pair_dx(position, i, j, period)
-                dy = position[j, 1] - position[i, 1]
-                r2 = dx * dx + dy * dy
-                if 0.0 < r2 < re * re:
-                    # (rbar / r)^2 along the unit vector from j to i: (r_i - r_j) / r = -(dx, dy) / r
-                    f = mean2 / (r2 * math.sqrt(r2))
-                    rx -= f * dx
-                    ry -= f * dy
-        out[i, 0] = scale * rx
-        out[i, 1] = scale * ry
+            out[i, 0] = -scale * mean2 * sx
+            out[i, 1] = -scale * mean2 * sy
+        else:
+            out[i, 0] = 0.0
+            out[i, 1] = 0.0
 
 
 @njit(parallel=True, cache=True)
@@ -189,7 +193,10 @@ def apply(position: np.ndarray, velocity: np.ndarray, number_density: np.ndarray
     kind: (N,) particle kinds (0 fluid); form: "fickian" (coefficient A) or "xu" (coefficient C)."""
     stop = position.shape[0]
     gradient = np.zeros((stop, 2))
-    concentration_gradient(position, offsets, neighbours, re, n0, start, stop, gradient, period)
+    # Xu's shift reads grad C only through the surface normals, i.e. on the surface layer's
+    # particles (a few percent of the rows): compute it there only
+    rows = (number_density <= beta * n0) & (kind == 0) if form == "xu" else None
+    concentration_gradient(position, offsets, neighbours, re, n0, start, stop, gradient, period, rows)
     normal = np.zeros((stop, 2))
     surface_normals(position, kind, number_density, gradient, offsets, neighbours, re, n0, beta, start, stop, normal,
                     period)
