@@ -156,10 +156,12 @@ NUMERICS_SCHEMA = {
                                    "(>= 1 keeps the coarse matrix's band one cell row wide)"),
     "implicit_max_iterations": Key("int", default=500, low=1, high=100000,
                                    doc="the implicit solve fails (run stops) after this many iterations"),
-    "pressure_splitting": Key("str", default="incremental", choices=("paper", "incremental"),
+    "pressure_splitting": Key("str", default="incremental", choices=("paper", "incremental", "incremental_lagged"),
                               doc="paper: the predictor carries (1 - alpha) grad p^n, the corrector alpha grad "
                                   "p^{n+1} (Eq. 20); incremental: the predictor (and the implicit viscous solve) "
-                                  "carries all of grad p^n, the corrector alpha grad (p^{n+1} - p^n); same total"),
+                                  "carries all of grad p^n, the corrector alpha grad (p^{n+1} - p^n); same total; "
+                                  "incremental_lagged: the same, with grad p^n the last corrector's (taken at that "
+                                  "step's predicted positions), one pressure gradient per step instead of two"),
     "strain_rate_invariant": Key("str", default="deviatoric", choices=("full", "deviatoric"),
                                  doc="||E|| the rheology sees: full = sqrt(E:E/2) (Eq. 11, the paper); deviatoric = "
                                      "the same of E - tr(E)/2 I, leaving out the artificial compressibility div u"),

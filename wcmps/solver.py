@@ -62,7 +62,8 @@ class Constants:
     coulomb_walls: bool  # some solid wall has the coulomb condition (boundaries.coulomb_stick runs)
     wall_area_norm: float  # 1 / (l0 Z), 1/m: wall length per volume of a particle's boundary weights
     front_back_coefficient: float  # 2 tan(delta) K / (rho0 T), m^2/kg; 0 = plain 2-D, no front/back friction
-    incremental_pressure: bool = False  # numerics.pressure_splitting = "incremental"
+    incremental_pressure: bool = False  # numerics.pressure_splitting = "incremental" or "incremental_lagged"
+    lagged_pressure_gradient: bool = False  # numerics.pressure_splitting = "incremental_lagged"
     deviatoric_strain_rate: bool = False  # numerics.strain_rate_invariant = "deviatoric"
     pair_viscosity: str = "harmonic"  # numerics.pair_viscosity
     wall_friction_split: bool = False  # numerics.wall_friction = "split_step"
@@ -109,7 +110,8 @@ class Constants:
             coulomb_walls=_has_coulomb_walls(scene),
             wall_area_norm=1.0 / (num.l0 * boundaries.wall_coupling_sum(num.l0, num.re, boundary_rows(num.l0, num.re))),
             front_back_coefficient=_front_back_coefficient(scene),
-            incremental_pressure=num.pressure_splitting == "incremental",
+            incremental_pressure=num.pressure_splitting in ("incremental", "incremental_lagged"),
+            lagged_pressure_gradient=num.pressure_splitting == "incremental_lagged",
             deviatoric_strain_rate=num.strain_rate_invariant == "deviatoric",
             pair_viscosity=num.pair_viscosity, wall_friction_sweeps=num.wall_friction_sweeps,
             wall_friction_split=num.wall_friction == "split_step",
@@ -194,6 +196,9 @@ class State:
     # the next one, and the steps left before it
     viscous_acceleration: np.ndarray | None = None
     steps_to_viscous_solve: int = 0
+    # numerics.pressure_splitting = "incremental_lagged": the last corrector's grad p^{n+1} (N, 2)
+    # Pa/m, the next predictor's grad p^n (None: recompute it)
+    pressure_gradient: np.ndarray | None = None
     particle_steps: int = 0  # sum over steps of the particle count (throughput)
     first_step_seconds: float | None = None  # wall time of the first step (JIT compile or cache load)
     peak_speed: float = 0.0  # m/s, largest fluid speed at the start of any step (c0 should be ~10x it)
@@ -349,6 +354,30 @@ def pressure_gradient(p: Particles, c: Constants, nl: neighbours.NeighbourList, 
     operators.pressure_gradient(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION,
                                 p.first_fluid, p.count, out, c.period, c.corrected_pressure_gradient,
                                 c.symmetric_pressure_gradient)
+
+
+def predictor_pressure_gradient(state: State, c: Constants, nl: neighbours.NeighbourList) -> np.ndarray:
+    """grad p^n for the predictor (Eq. 5, Pa/m, (N, 2)): evaluated now at r^n, or
+    (numerics.pressure_splitting = "incremental_lagged") the last corrector's grad p^n, taken at
+    that step's predicted positions r*, which differ from r^n by that corrector's dt u' and the
+    shift.
+
+    Why the lag changes little: with incremental splitting the corrector subtracts whatever the
+    predictor carried, so the step's pressure impulse is -alpha dt grad p^{n+1} / rho0 either way;
+    grad p^n reaches the answer only as the load the implicit viscous solve sees. It saves one of
+    the step's two pressure gradients (49.0 against 55.8 ms per step, the 2 mm silo, one thread).
+    Why it is not the default (session 21): in the 2 mm silo the lagged gradient differs from the
+    recomputed one by 0.19 % of its rms (which is 23 rho0 g: the weakly compressible pressure's
+    noise), a median 213 Pa/m = 2.3 % of rho0 g, and the 5 mm silo of test_same_answers.py then
+    drains at 24.56 kg/s/m against 24.31 (+1.0 %, where round-off moves it by 0.3 %): at the edge
+    of issue 13's 1 % for the same answers."""
+    p = state.particles
+    kept = state.pressure_gradient
+    if c.lagged_pressure_gradient and kept is not None and kept.shape[0] == p.count:
+        return kept
+    grad = np.zeros((p.count, 2))
+    pressure_gradient(p, c, nl, grad)
+    return grad
 
 
 def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool,
@@ -572,8 +601,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
                                 c.pair_viscosity == "arithmetic", force, c.period)
     old_gradient = None
     if c.alpha < 1.0 or c.incremental_pressure:
-        grad = np.zeros((p.count, 2))
-        pressure_gradient(p, c, nl, grad)
+        grad = predictor_pressure_gradient(state, c, nl)
         # Incremental splitting: the viscous solve must see the forces that hold the material
         # (gravity against grad p^n), not the bare gravity kick dt g, which a very viscous
         # material would otherwise hand to the no-slip walls instead of to its pressure.
@@ -605,8 +633,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     if c.alpha > 0.0:
         grad = np.zeros((p.count, 2))
         pressure_gradient(p, c, nl, grad)
+        state.pressure_gradient = grad if c.lagged_pressure_gradient else None
         if old_gradient is not None:
-            grad[start:] -= old_gradient[start:]  # the predictor carried grad p^n already
+            grad = grad - old_gradient  # the predictor carried grad p^n already
         correction = (-c.alpha * dt / c.rho0) * grad[start:]
         velocity += correction
         p.position[start:] += dt * correction
@@ -695,6 +724,8 @@ def remove_outflow(state: State, c: Constants) -> int:
         state.viscous_change = None
         if state.viscous_acceleration is not None and state.viscous_acceleration.shape[0] == p.count:
             state.viscous_acceleration = np.ascontiguousarray(state.viscous_acceleration[keep])
+        if state.pressure_gradient is not None and state.pressure_gradient.shape[0] == p.count:
+            state.pressure_gradient = np.ascontiguousarray(state.pressure_gradient[keep])
     return count
 
 

@@ -23,15 +23,20 @@ RHO, G, DEPTH, L0 = 1000.0, 9.81, 0.1, 0.005
 
 
 @pytest.fixture(scope="module", params=[(1.0, "explicit", "number_density"), (0.5, "explicit", "number_density"),
-                                        (1.0, "implicit", "number_density"), (1.0, "implicit", "extrapolated")],
-                ids=["alpha=1", "alpha=0.5", "implicit-viscosity", "extrapolated-wall-pressure"])
+                                        (1.0, "implicit", "number_density"), (1.0, "implicit", "extrapolated"),
+                                        (1.0, "implicit", "number_density", "incremental_lagged")],
+                ids=["alpha=1", "alpha=0.5", "implicit-viscosity", "extrapolated-wall-pressure",
+                     "predictor-gradient-lagged"])
 def settled(request):
     """The fully new-time pressure (alpha = 1), the split of Eq. 20 (alpha = 0.5), the implicit
-    viscous step, and the wall pressure extrapolated from the material (numerics.wall_pressure)."""
-    alpha, treatment, wall_pressure = request.param
+    viscous step, the wall pressure extrapolated from the material (numerics.wall_pressure), and
+    the predictor's grad p^n taken from the last corrector (numerics.pressure_splitting =
+    "incremental_lagged"; the others recompute it, the default "incremental")."""
+    alpha, treatment, wall_pressure, *splitting = request.param
+    splitting = f"\npressure_splitting = \"{splitting[0]}\"" if splitting else ""
     scene = tank_scene(width=0.1, height=0.15, depth=DEPTH, l0=L0, viscosity=0.5, end_time=1.0,
                        extra_numerics=f"alpha = {alpha}\nviscosity_treatment = \"{treatment}\"\n"
-                                      f"wall_pressure = \"{wall_pressure}\"")
+                                      f"wall_pressure = \"{wall_pressure}\"{splitting}")
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
@@ -90,8 +95,9 @@ def test_no_particle_crosses_a_wall(settled):
 
 
 @pytest.mark.parametrize("settled", [(1.0, "explicit", "number_density"), (0.5, "explicit", "number_density"),
-                                     (1.0, "implicit", "number_density")], indirect=True,
-                         ids=["alpha=1", "alpha=0.5", "implicit-viscosity"])
+                                     (1.0, "implicit", "number_density"),
+                                     (1.0, "implicit", "number_density", "incremental_lagged")], indirect=True,
+                         ids=["alpha=1", "alpha=0.5", "implicit-viscosity", "predictor-gradient-lagged"])
 def test_kinetic_energy_decays(settled):
     """The start-up sloshing decays (Eq. 9 walls). With extrapolated wall pressure there is
     little start-up sloshing to decay (kinetic energy peak 2.2e-4 against 1.7e-3 J/m, measured),
