@@ -43,6 +43,14 @@ NUMERICS = {"sound_speed": 15.0, "beta": 0.97, "cfl": 0.5, "viscosity_treatment"
 PERIOD_COLUMNS = 12  # the fewest spacings that 3 (re + skin) = 10.2 l0 allows, rounded up
 
 
+def period_columns(numerics: dict | None) -> int:
+    """The period in spacings: PERIOD_COLUMNS, or more where a larger kernel radius needs it (the
+    scene check asks for a period of at least 3 (re + skin)); e.g. 13 at re = 4.0 l0."""
+    numerics = numerics or {}
+    reach = numerics.get("re_over_l0", 3.1) + numerics.get("neighbour_skin", 0.3)
+    return max(PERIOD_COLUMNS, math.ceil(3.0 * reach - 1e-9))
+
+
 def inertial_number(theta: float, material: dict = MATERIAL) -> float:
     """I with mu(I) = tan(theta) (dimensionless); theta in rad, between the two friction angles."""
     mu_s, mu_2 = math.tan(material["friction_angle"]), math.tan(material["friction_angle_2"])
@@ -108,7 +116,7 @@ def layer_scene(theta_deg: float, depth: float = 0.04, l0: float = 0.002, end_ti
                 numerics: dict | None = None, material: dict | None = None):
     """The periodic incline scene (module docstring); ``numerics`` / ``material`` override keys."""
     theta = math.radians(theta_deg)
-    width = PERIOD_COLUMNS * l0
+    width = period_columns(numerics) * l0
     raw = {
         "scene": {"name": "bagnold"},
         "geometry": {"width": width, "height": 2 * depth, "walls": ["bottom"], "periodic": True},

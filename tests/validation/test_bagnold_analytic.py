@@ -95,3 +95,12 @@ def test_a_bed_that_extrapolates_the_profile_carries_the_layer_weight(form):
     forces = bagnold.steady_state_forces(25.0, depth=0.04, l0=0.002, numerics={"mirror_cap": 6.0})
     rows = len(forces["z_m"])
     assert np.sum(forces[form]) == pytest.approx(-rows, rel=0.05)
+
+
+@pytest.mark.parametrize("re_over_l0, columns", [(3.1, 12), (2.1, 12), (4.0, 13)])
+def test_the_layer_is_wide_enough_for_the_kernel_radius(re_over_l0, columns):
+    """A larger radius needs a wider period (3 (re + skin), the scene's check): the layer at
+    re = 4.0 l0 is 13 columns wide, the others the default 12, and each scene is accepted."""
+    assert bagnold.period_columns({"re_over_l0": re_over_l0}) == columns
+    scene = bagnold.layer_scene(25.0, 0.04, 0.002, 1.0, numerics={"re_over_l0": re_over_l0})
+    assert scene.geometry.width == pytest.approx(columns * 0.002)
