@@ -93,18 +93,18 @@ def concentration_gradient(position, offsets, neighbours, re, n0, start, stop, o
 
 
 @njit(parallel=True, cache=True)
-def surface_normals(position, kind, number_density, gradient, offsets, neighbours, re, n0, beta, start, stop, out,
-                    period=0.0):
+def surface_normals(position, surface, gradient, offsets, neighbours, re, start, stop, out, period=0.0):
     """The free-surface direction seen by each fluid particle within re of the surface layer:
-    out[i] = sum of grad C_j over its fluid neighbours j of that layer (n_j <= beta n0, Eq. 19's
-    surface particles), whose grad C points into the material; (0, 0) away from the surface.
-    gradient: (N, 2) grad C (``concentration_gradient``); out: (N, 2), not normalised."""
+    out[i] = sum of grad C_j over its neighbours j of that layer (``surface`` (N,) bool: fluid
+    with n_j <= beta n0, Eq. 19's surface particles), whose grad C points into the material;
+    (0, 0) away from the surface. gradient: (N, 2) grad C (``concentration_gradient``); out:
+    (N, 2), not normalised."""
     for i in prange(start, stop):
         nx = 0.0
         ny = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = neighbours[k]
-            if kind[j] == 0 and number_density[j] <= beta * n0:
+            if surface[j]:
                 dx = pair_dx(position, i, j, period)
                 dy = position[j, 1] - position[i, 1]
                 if dx * dx + dy * dy < re * re:
@@ -160,14 +160,14 @@ def xu_displacement(position, offsets, neighbours, re, scale, start, stop, out, 
 
 
 @njit(parallel=True, cache=True)
-def shift(position, number_density, displacement, normal, n0, beta, l0, start, stop):
-    """Move the fluid particles outside the free-surface layer (n_i > beta n0) by their
+def shift(position, surface, displacement, normal, l0, start, stop):
+    """Move the fluid particles outside the free-surface layer (``surface``, n_i <= beta n0) by their
     displacement, capped at MAX_SHIFT l0; within re of that layer (normal_i != 0, from
     ``surface_normals``) by its component along the surface only, normal_i's part removed.
     position: (N, 2), moved in place; displacement: (N, 2) m; normal: (N, 2), 1/m."""
     cap = MAX_SHIFT * l0
     for i in prange(start, stop):
-        if number_density[i] <= beta * n0:
+        if surface[i]:
             continue
         sx = displacement[i, 0]
         sy = displacement[i, 1]
@@ -192,14 +192,14 @@ def apply(position: np.ndarray, velocity: np.ndarray, number_density: np.ndarray
     """One shifting pass over the fluid particles [start, N) (module docstring); in place.
     kind: (N,) particle kinds (0 fluid); form: "fickian" (coefficient A) or "xu" (coefficient C)."""
     stop = position.shape[0]
+    surface = (number_density <= beta * n0) & (kind == 0)  # Eq. 19's free-surface layer, never shifted
     gradient = np.zeros((stop, 2))
     # Xu's shift reads grad C only through the surface normals, i.e. on the surface layer's
     # particles (a few percent of the rows): compute it there only
-    rows = (number_density <= beta * n0) & (kind == 0) if form == "xu" else None
-    concentration_gradient(position, offsets, neighbours, re, n0, start, stop, gradient, period, rows)
+    concentration_gradient(position, offsets, neighbours, re, n0, start, stop, gradient, period,
+                           surface if form == "xu" else None)
     normal = np.zeros((stop, 2))
-    surface_normals(position, kind, number_density, gradient, offsets, neighbours, re, n0, beta, start, stop, normal,
-                    period)
+    surface_normals(position, surface, gradient, offsets, neighbours, re, start, stop, normal, period)
     displacement = np.zeros((stop, 2))
     if form == "fickian":
         fickian_displacement(velocity, gradient, coefficient, l0, dt, start, stop, displacement)
@@ -209,4 +209,4 @@ def apply(position: np.ndarray, velocity: np.ndarray, number_density: np.ndarray
                         period)
     else:
         raise ValueError(f"particle shifting form {form!r}: expected 'fickian' or 'xu'")
-    shift(position, number_density, displacement, normal, n0, beta, l0, start, stop)
+    shift(position, surface, displacement, normal, l0, start, stop)
