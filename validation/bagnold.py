@@ -113,10 +113,11 @@ def continuum_transient(theta_deg: float, depth: float = 0.04, times: np.ndarray
 
 
 def layer_scene(theta_deg: float, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
-                numerics: dict | None = None, material: dict | None = None):
-    """The periodic incline scene (module docstring); ``numerics`` / ``material`` override keys."""
+                numerics: dict | None = None, material: dict | None = None, columns: int | None = None):
+    """The periodic incline scene (module docstring); ``numerics`` / ``material`` override keys;
+    ``columns``: the period in spacings (default ``period_columns``; the scene check refuses fewer)."""
     theta = math.radians(theta_deg)
-    width = period_columns(numerics) * l0
+    width = (columns or period_columns(numerics)) * l0
     raw = {
         "scene": {"name": "bagnold"},
         "geometry": {"width": width, "height": 2 * depth, "walls": ["bottom"], "periodic": True},
@@ -213,18 +214,63 @@ def steady_state_forces(theta_deg: float = 25.0, depth: float = 0.04, l0: float 
     return result
 
 
+def binned_profile(position: np.ndarray, velocity: np.ndarray, l0: float, rows: int) -> np.ndarray:
+    """Mean down-slope speed (m/s) of the particles in each of ``rows`` bins l0 tall from the bed
+    up, (rows,); NaN for an empty bin. position, velocity: (N, 2) of the fluid particles."""
+    which = np.floor(position[:, 1] / l0).astype(int)
+    inside = (which >= 0) & (which < rows)
+    total = np.bincount(which[inside], velocity[inside, 0], minlength=rows)
+    count = np.bincount(which[inside], minlength=rows)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+
+def window_summary(profiles: list[np.ndarray], speeds: list[float], depth: float, l0: float, theta: float) -> dict:
+    """The time-averaged state over the averaging window: the mean speed, its range, the profile
+    per bin beside Bagnold's, and the profile's shape error. The shape is u / u_mean against
+    Bagnold's own u / u_mean: it does not depend on the level of mu(I), only on the law's form, so
+    it is told apart from the flow rule's speed (which mu(I)'s flatness makes sensitive: module
+    docstring of tests/validation/test_bagnold_particles.py)."""
+    stacked = np.array(profiles)
+    seen = np.isfinite(stacked).sum(axis=0)
+    profile = np.where(seen > 0, np.nansum(stacked, axis=0) / np.maximum(seen, 1), np.nan)
+    centres = (np.arange(profile.size) + 0.5) * l0
+    filled = np.isfinite(profile) & (centres < depth)
+    exact = bagnold_profile(centres[filled], depth, theta)
+    simulated = profile[filled]
+    shape_error = simulated / simulated.mean() - exact / exact.mean()
+    return {"samples": len(speeds), "mean_speed_m_per_s": float(np.mean(speeds)),
+            "mean_speed_over_flow_rule": float(np.mean(speeds)) / flow_rule_speed(depth, theta),
+            "speed_range_over_flow_rule": [float(min(speeds)) / flow_rule_speed(depth, theta),
+                                           float(max(speeds)) / flow_rule_speed(depth, theta)],
+            "shape_rms_error": float(np.sqrt(np.mean(shape_error**2))),
+            "shape_max_error": float(np.abs(shape_error).max()),
+            "profile": {"z_m": centres[filled].round(6).tolist(), "simulated_m_per_s": simulated.round(5).tolist(),
+                        "bagnold_m_per_s": exact.round(5).tolist()}}
+
+
 def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
-            sample: float = 0.25, numerics: dict | None = None, material: dict | None = None) -> dict:
-    """Run the layer from rest and compare it with the steady analytic state (SI units)."""
-    scene = layer_scene(theta_deg, depth, l0, end_time, numerics, material)
+            sample: float = 0.25, numerics: dict | None = None, material: dict | None = None,
+            average_from: float | None = None, columns: int | None = None) -> dict:
+    """Run the layer from rest and compare it with the steady analytic state (SI units).
+    average_from (s): also average the mean speed and the binned profile over the samples from
+    then to end_time ("window"), where the Xu-shifted layer's speed wanders by a few % from one
+    second to the next, so a single last state says less than the window's mean.
+    columns: the period in spacings (``layer_scene``)."""
+    scene = layer_scene(theta_deg, depth, l0, end_time, numerics, material, columns)
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
     history = []
+    window_profiles, window_speeds = [], []
+    rows = int(math.ceil(depth / l0)) + 2
 
     def record(st, _c):
         p = st.particles
         u = p.velocity[p.first_fluid:, 0]
+        if average_from is not None and st.time >= average_from - 1e-9:
+            window_profiles.append(binned_profile(p.position[p.first_fluid:], p.velocity[p.first_fluid:], l0, rows))
+            window_speeds.append(float(u.mean()))
         spacing, closest = _nearest_neighbour_mean(p.position[p.first_fluid:], c.period, l0)
         history.append({"time_s": round(st.time, 6), "mean_speed_m_per_s": float(u.mean()),
                         "mean_nearest_neighbour_l0": spacing, "closest_pair_l0": closest,
@@ -265,4 +311,6 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
         "history": history,
         "profile": {"z_m": centres.round(6).tolist(), "simulated_m_per_s": np.round(simulated, 5).tolist(),
                     "bagnold_m_per_s": exact.round(5).tolist()},
+        "window": (window_summary(window_profiles, window_speeds, depth, l0, theta) | {"from_s": average_from}
+                   if window_speeds else None),
     }

@@ -104,3 +104,38 @@ def test_the_layer_is_wide_enough_for_the_kernel_radius(re_over_l0, columns):
     assert bagnold.period_columns({"re_over_l0": re_over_l0}) == columns
     scene = bagnold.layer_scene(25.0, 0.04, 0.002, 1.0, numerics={"re_over_l0": re_over_l0})
     assert scene.geometry.width == pytest.approx(columns * 0.002)
+
+
+def test_the_binned_profile_is_the_mean_speed_of_each_bin():
+    """Particles at known heights and speeds: each l0-tall bin from the bed up holds their mean,
+    and a bin without particles is NaN, not 0 (a 0 would read as a stuck row)."""
+    l0 = 0.002
+    position = np.array([[0.0, 0.0005], [0.001, 0.0015], [0.0, 0.0025], [0.0, 0.0065]])
+    velocity = np.array([[1.0, 0.0], [3.0, 0.0], [5.0, 9.0], [7.0, 0.0]])
+    profile = bagnold.binned_profile(position, velocity, l0, rows=4)
+    assert profile[:2] == pytest.approx([2.0, 5.0])
+    assert np.isnan(profile[2])
+    assert profile[3] == pytest.approx(7.0)
+
+
+def test_the_window_of_bagnolds_own_profile_has_no_shape_error_at_any_speed():
+    """window_summary on Bagnold's profile scaled by 0.8 (a layer with the right law at a lower
+    level of mu(I)): the shape error is 0, since the shape is u / u_mean, and the mean speed is
+    0.8 of the flow rule where the profile is sampled at the bin centres of a fine grid (the
+    midpoint rule's error on the depth average of H^(3/2) - (H - z)^(3/2) is O((l0 / H)^2),
+    0.01 % at 400 bins)."""
+    theta, depth, l0 = math.radians(25.0), 0.04, 0.0001
+    centres = (np.arange(400) + 0.5) * l0
+    profile = 0.8 * bagnold.bagnold_profile(centres, depth, theta)
+    speed = float(profile.mean())
+    window = bagnold.window_summary([profile, profile], [speed, speed], depth, l0, theta)
+    assert window["shape_rms_error"] == pytest.approx(0.0, abs=1e-12)
+    assert window["mean_speed_over_flow_rule"] == pytest.approx(0.8, rel=1e-4)
+
+
+def test_a_wider_period_is_a_scene_choice():
+    """columns widens the period (more particles per row average the arrangement's state); the
+    default stays period_columns."""
+    wide = bagnold.layer_scene(25.0, 0.04, 0.002, 1.0, columns=36)
+    assert wide.geometry.width == pytest.approx(36 * 0.002)
+    assert bagnold.layer_scene(25.0, 0.04, 0.002, 1.0).geometry.width == pytest.approx(12 * 0.002)
