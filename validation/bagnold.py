@@ -60,6 +60,27 @@ def inertial_number(theta: float, material: dict = MATERIAL) -> float:
     return material["i0"] * (mu - mu_s) / (mu_2 - mu)
 
 
+def flow_rule_sensitivity(theta: float, material: dict = MATERIAL) -> float:
+    """S = d ln I / d ln mu at mu = tan(theta) (dimensionless; theta in rad): the factor by which
+    the flow rule's speed, proportional to I, magnifies a relative error in the friction the layer
+    holds. From I = I0 (mu - mu_s) / (mu_2 - mu): S = mu (1 / (mu - mu_s) + 1 / (mu_2 - mu));
+    7.24 at 25 deg for the silo's material, so 1 % in the friction is 7 % in the speed."""
+    mu = math.tan(theta)
+    mu_s, mu_2 = math.tan(material["friction_angle"]), math.tan(material["friction_angle_2"])
+    return mu * (1.0 / (mu - mu_s) + 1.0 / (mu_2 - mu))
+
+
+def held_friction(speed_over_flow_rule: float, theta: float, material: dict = MATERIAL) -> float:
+    """The friction, over tan(theta), of a layer whose law has Bagnold's form and whose mean speed
+    is the given fraction of the flow rule's (dimensionless): mu(I) at I = I_rule times that
+    fraction. In steady flow the weight fixes the stress ratio at tan(theta), so what departs from
+    1 is the friction the discretisation makes the layer hold at the law's I."""
+    inertial = inertial_number(theta, material) * speed_over_flow_rule
+    mu = rheology.friction_coefficient(inertial, math.tan(material["friction_angle"]),
+                                       math.tan(material["friction_angle_2"]), material["i0"])
+    return mu / math.tan(theta)
+
+
 def bagnold_profile(z: np.ndarray, depth: float, theta: float, material: dict = MATERIAL) -> np.ndarray:
     """u(z) (m/s) of the steady layer, z (m) above the bed, depth H (m)."""
     scale = (2.0 / 3.0) * inertial_number(theta, material) / material["grain_diameter"] * math.sqrt(
@@ -241,6 +262,7 @@ def window_summary(profiles: list[np.ndarray], speeds: list[float], depth: float
     shape_error = simulated / simulated.mean() - exact / exact.mean()
     return {"samples": len(speeds), "mean_speed_m_per_s": float(np.mean(speeds)),
             "mean_speed_over_flow_rule": float(np.mean(speeds)) / flow_rule_speed(depth, theta),
+            "held_friction_over_tan_theta": held_friction(float(np.mean(speeds)) / flow_rule_speed(depth, theta), theta),
             "speed_range_over_flow_rule": [float(min(speeds)) / flow_rule_speed(depth, theta),
                                            float(max(speeds)) / flow_rule_speed(depth, theta)],
             "shape_rms_error": float(np.sqrt(np.mean(shape_error**2))),

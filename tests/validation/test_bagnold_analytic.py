@@ -139,3 +139,19 @@ def test_a_wider_period_is_a_scene_choice():
     wide = bagnold.layer_scene(25.0, 0.04, 0.002, 1.0, columns=36)
     assert wide.geometry.width == pytest.approx(36 * 0.002)
     assert bagnold.layer_scene(25.0, 0.04, 0.002, 1.0).geometry.width == pytest.approx(12 * 0.002)
+
+
+def test_the_flow_rule_magnifies_a_friction_error_by_its_sensitivity():
+    """flow_rule_sensitivity is the slope d ln I / d ln mu of the law (checked by a central
+    difference over +-0.1 % of the friction), and held_friction inverts the flow rule: the flow
+    rule's own speed holds tan(theta), and a speed 1 + S eps (to first order) holds 1 + eps."""
+    theta = math.radians(25.0)
+    sensitivity = bagnold.flow_rule_sensitivity(theta)
+    step = 1e-3
+    lower = bagnold.inertial_number(math.atan(math.tan(theta) * (1 - step)))
+    upper = bagnold.inertial_number(math.atan(math.tan(theta) * (1 + step)))
+    assert math.log(upper / lower) / math.log((1 + step) / (1 - step)) == pytest.approx(sensitivity, rel=1e-5)
+    assert sensitivity == pytest.approx(7.24, abs=0.01)
+    assert bagnold.held_friction(1.0, theta) == pytest.approx(1.0, rel=1e-12)
+    eps = 1e-4
+    assert bagnold.held_friction(1 + sensitivity * eps, theta) == pytest.approx(1 + eps, rel=1e-7)
