@@ -32,7 +32,7 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
-from wcmps import geometry, rheology, scene as scene_module, solver
+from wcmps import geometry, operators, rheology, scene as scene_module, solver
 from wcmps.errors import SimulationError
 
 G = 9.81
@@ -159,14 +159,10 @@ def _nearest_neighbour_mean(position: np.ndarray, period: float, l0: float) -> t
     return float(distance.mean() / l0), float(distance.min() / l0)
 
 
-def load_shares(state: solver.State, c: solver.Constants, depth: float) -> dict | None:
-    """Who holds the layer back: the mean down-slope acceleration of the fluid particles from the
-    last step's viscous solve and from the pressure-gradient term, each over g sin(theta)
-    (dimensionless; a share of -1 balances gravity), in the top, middle and bottom third of the
-    depth: {"viscous": [top, middle, bottom], "pressure": [...]}. In the continuum the pressure
-    is a function of depth only, so its share is 0 and the viscous share -1 in steady flow; a
-    pressure share says the particle arrangement carries shear through its pressure. None before
-    the first step."""
+def _downslope_accelerations(state: solver.State, c: solver.Constants) -> tuple[np.ndarray, np.ndarray] | None:
+    """The down-slope acceleration of each fluid particle from the last step's viscous solve and
+    from the pressure-gradient term, over g sin(theta) (dimensionless, (N_fluid,) each; -1
+    balances a particle's weight); None before the first step."""
     p = state.particles
     s = p.first_fluid
     if state.viscous_change is None or state.last_dt == 0.0:
@@ -175,15 +171,97 @@ def load_shares(state: solver.State, c: solver.Constants, depth: float) -> dict 
     # dt_hint 0: rebuilds only where the next step would have rebuilt the same list anyway
     solver.pressure_gradient(p, c, solver.ensure_neighbours(state, c, 0.0), grad)
     along = c.gravity[0]
-    viscous = state.viscous_change[s:, 0] / state.last_dt / along
-    pressure = -grad[s:, 0] / c.rho0 / along
-    third = np.minimum((p.position[s:, 1] / (depth / 3.0)).astype(int), 2)  # 0 bottom, 1 middle, 2 top
+    return state.viscous_change[s:, 0] / state.last_dt / along, -grad[s:, 0] / c.rho0 / along
+
+
+def load_shares(state: solver.State, c: solver.Constants, depth: float) -> dict | None:
+    """Who holds the layer back: the mean down-slope acceleration of the fluid particles from the
+    last step's viscous solve and from the pressure-gradient term, each over g sin(theta)
+    (dimensionless; a share of -1 balances gravity), in the top, middle and bottom third of the
+    depth: {"viscous": [top, middle, bottom], "pressure": [...]}. In the continuum the pressure
+    is a function of depth only, so its share is 0 and the viscous share -1 in steady flow; a
+    pressure share says the particle arrangement carries shear through its pressure. None before
+    the first step."""
+    accelerations = _downslope_accelerations(state, c)
+    if accelerations is None:
+        return None
+    viscous, pressure = accelerations
+    p = state.particles
+    third = np.minimum((p.position[p.first_fluid:, 1] / (depth / 3.0)).astype(int), 2)  # 0 bottom, 1 middle, 2 top
     shares = {"viscous": [], "pressure": []}
     for band in (2, 1, 0):
         inside = third == band
         shares["viscous"].append(round(float(viscous[inside].mean()), 3) if inside.any() else None)
         shares["pressure"].append(round(float(pressure[inside].mean()), 3) if inside.any() else None)
     return shares
+
+
+def force_budget(state: solver.State, c: solver.Constants, theta: float, rows: int) -> dict | None:
+    """Where the discrete layer departs from the continuum's steady state, row by row (issue 11:
+    the operators' errors on the particles' actual, flowing positions). Rows are l0 tall from the
+    bed up; each entry is (rows,), NaN where a row is empty. In steady flow the continuum has:
+
+    - "viscous_share" / "pressure_share": the viscous and the pressure term's down-slope force on
+      all the particles above the row's lower edge, over their weight's down-slope part (minus
+      signs dropped): 1 and 0 (the weight above a plane is carried by the shear stress on it);
+    - "strain_rate_read": Eq. 15's du/dz of the linear shear u = (y, 0) evaluated at the actual
+      positions (2 E_xy, 1/s per 1/s): 1 for a consistent operator;
+    - "mech_over_lithostatic": p_mech (Eq. 16) over rho g cos(theta) times the mass above per area
+      (the lithostatic pressure the weight fixes): 1.
+    A friction error of eps moves the speed by flow_rule_sensitivity * eps (7 eps at 25 deg).
+    None before the first step."""
+    accelerations = _downslope_accelerations(state, c)
+    if accelerations is None:
+        return None
+    from wcmps.particles import FLUID
+
+    viscous, pressure = accelerations
+    p = state.particles
+    s = p.first_fluid
+    nl = solver.ensure_neighbours(state, c, 0.0)
+    y = p.position[s:, 1]
+    row = np.floor(y / c.l0).astype(int)
+    # planes at the rows' lower edges: the particles above each, by height from the top down
+    order = np.argsort(-y)
+    planes = np.arange(rows) * c.l0
+    above = np.searchsorted(-y[order], -planes, side="right")  # count with y >= plane
+    cumulative_viscous = np.concatenate([[0.0], np.cumsum(viscous[order])])
+    cumulative_pressure = np.concatenate([[0.0], np.cumsum(pressure[order])])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        viscous_share = np.where(above > 0, -cumulative_viscous[above] / above, np.nan)
+        pressure_share = np.where(above > 0, -cumulative_pressure[above] / above, np.nan)
+    is_fluid = p.kind == FLUID
+    shear = np.zeros_like(p.velocity)
+    shear[s:, 0] = p.position[s:, 1]
+    tensor, magnitude = np.zeros((p.count, 3)), np.zeros(p.count)
+    _strain_rate_of(p, c, nl, is_fluid, shear, tensor, magnitude)
+    mech = np.zeros(p.count)
+    operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, s, p.count, mech, c.period)
+    rank = np.empty(y.size)
+    rank[order] = np.arange(y.size)
+    lithostatic = G * math.cos(theta) * c.particle_mass * (rank + 0.5) / c.period  # Pa: the mass above per area
+    return {"viscous_share": viscous_share, "pressure_share": pressure_share,
+            "strain_rate_read": _row_means(2.0 * tensor[s:, 2], row, rows),
+            "mech_over_lithostatic": _row_means(mech[s:], row, rows) / _row_means(lithostatic, row, rows)}
+
+
+def _strain_rate_of(p, c: solver.Constants, nl, is_fluid: np.ndarray, velocity: np.ndarray,
+                          tensor: np.ndarray, magnitude: np.ndarray) -> None:
+    """Eq. 15 (or the scene's corrected form) of ``velocity`` (N, 2) at the particles' positions,
+    the walls' conditions as the solver applies them with a stuck wall (factors 1)."""
+    stick = np.ones((p.count, 2))
+    operators.strain_rate(p.position, velocity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
+                                 nl.offsets, nl.neighbours, c.re, c.n0, 2, p.first_fluid, p.count, tensor,
+                                 magnitude, c.period, c.corrected_strain_rate)
+
+
+def _row_means(values: np.ndarray, row: np.ndarray, rows: int) -> np.ndarray:
+    """Mean of values (N_fluid,) per row index (N_fluid,) in [0, rows), NaN where a row is empty."""
+    inside = (row >= 0) & (row < rows)
+    total = np.bincount(row[inside], values[inside], minlength=rows)
+    count = np.bincount(row[inside], minlength=rows)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
 def steady_state_forces(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002,
@@ -238,12 +316,7 @@ def steady_state_forces(theta_deg: float = 25.0, depth: float = 0.04, l0: float 
 def binned_profile(position: np.ndarray, velocity: np.ndarray, l0: float, rows: int) -> np.ndarray:
     """Mean down-slope speed (m/s) of the particles in each of ``rows`` bins l0 tall from the bed
     up, (rows,); NaN for an empty bin. position, velocity: (N, 2) of the fluid particles."""
-    which = np.floor(position[:, 1] / l0).astype(int)
-    inside = (which >= 0) & (which < rows)
-    total = np.bincount(which[inside], velocity[inside, 0], minlength=rows)
-    count = np.bincount(which[inside], minlength=rows)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+    return _row_means(velocity[:, 0], np.floor(position[:, 1] / l0).astype(int), rows)
 
 
 def window_summary(profiles: list[np.ndarray], speeds: list[float], depth: float, l0: float, theta: float) -> dict:
@@ -271,6 +344,26 @@ def window_summary(profiles: list[np.ndarray], speeds: list[float], depth: float
                         "bagnold_m_per_s": exact.round(5).tolist()}}
 
 
+def _mean_budget(budgets: list[dict], depth: float, l0: float) -> dict | None:
+    """The time mean of ``force_budget`` over the window, per row, and its mean over the bulk
+    rows (from 2 l0 above the bed to 4 l0 below the surface, away from the bed's and the free
+    surface's truncated kernels); None without a sample."""
+    if not budgets:
+        return None
+    rows = len(budgets[0]["viscous_share"])
+    centres = (np.arange(rows) + 0.5) * l0
+    bulk = (centres > 2 * l0) & (centres < depth - 4 * l0)
+    result = {"row_centre_m": centres.round(6).tolist()}
+    for key in budgets[0]:
+        stacked = np.array([b[key] for b in budgets])
+        seen = np.isfinite(stacked).sum(axis=0)
+        mean = np.where(seen > 0, np.nansum(stacked, axis=0) / np.maximum(seen, 1), np.nan)
+        result[key] = [None if not np.isfinite(v) else round(float(v), 5) for v in mean]
+        inside = mean[bulk][np.isfinite(mean[bulk])]
+        result[f"{key}_bulk_mean"] = float(inside.mean()) if inside.size else None
+    return result
+
+
 def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
             sample: float = 0.25, numerics: dict | None = None, material: dict | None = None,
             average_from: float | None = None, columns: int | None = None) -> dict:
@@ -284,7 +377,8 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
     history = []
-    window_profiles, window_speeds = [], []
+    window_profiles, window_speeds, window_budgets = [], [], []
+    theta = math.radians(theta_deg)
     rows = int(math.ceil(depth / l0)) + 2
 
     def record(st, _c):
@@ -293,6 +387,9 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
         if average_from is not None and st.time >= average_from - 1e-9:
             window_profiles.append(binned_profile(p.position[p.first_fluid:], p.velocity[p.first_fluid:], l0, rows))
             window_speeds.append(float(u.mean()))
+            budget = force_budget(st, c, theta, rows)
+            if budget is not None:
+                window_budgets.append(budget)
         spacing, closest = _nearest_neighbour_mean(p.position[p.first_fluid:], c.period, l0)
         history.append({"time_s": round(st.time, 6), "mean_speed_m_per_s": float(u.mean()),
                         "mean_nearest_neighbour_l0": spacing, "closest_pair_l0": closest,
@@ -310,7 +407,6 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
     for entry, speed in zip(history, continuum):
         entry["continuum_mean_speed_m_per_s"] = float(speed)
 
-    theta = math.radians(theta_deg)
     p = state.particles
     y, u = p.position[p.first_fluid:, 1], p.velocity[p.first_fluid:, 0]
     edges = np.arange(0.0, y.max() + l0, l0)
@@ -333,6 +429,7 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
         "history": history,
         "profile": {"z_m": centres.round(6).tolist(), "simulated_m_per_s": np.round(simulated, 5).tolist(),
                     "bagnold_m_per_s": exact.round(5).tolist()},
-        "window": (window_summary(window_profiles, window_speeds, depth, l0, theta) | {"from_s": average_from}
+        "window": (window_summary(window_profiles, window_speeds, depth, l0, theta)
+                   | {"from_s": average_from, "force_budget": _mean_budget(window_budgets, depth, l0)}
                    if window_speeds else None),
     }

@@ -155,3 +155,24 @@ def test_the_flow_rule_magnifies_a_friction_error_by_its_sensitivity():
     assert bagnold.held_friction(1.0, theta) == pytest.approx(1.0, rel=1e-12)
     eps = 1e-4
     assert bagnold.held_friction(1 + sensitivity * eps, theta) == pytest.approx(1 + eps, rel=1e-7)
+
+
+def test_the_force_budget_reads_the_lattice_exactly_and_the_bed_holds_the_weight():
+    """force_budget on the layer's first 20 ms (still on its lattice, l0 = 2 mm, 20 mm deep):
+    Eq. 15 reads the linear shear u = (y, 0) exactly in the rows whose kernel is whole (the
+    square lattice's sum of dy^2 W / r^2 is half of n0 by its symmetry), up to the layer's weakly
+    compressible strain under its own weight, g H / c0^2 = 8.7e-4, which a load applied at once
+    overshoots to at most twice (an elastic column released from rest): 1.7e-3; and the viscous and
+    pressure terms on all the particles above the bed plane hold back at most their weight, as
+    the layer accelerates from rest (share in [0, 1]) and slides no faster than without friction."""
+    result = bagnold.measure(25.0, depth=0.02, l0=0.002, end_time=0.02, sample=0.01, average_from=0.01,
+                             numerics={"particle_shifting": "xu"})
+    budget = result["window"]["force_budget"]
+    read = np.array([np.nan if v is None else v for v in budget["strain_rate_read"]])
+    z = np.array(budget["row_centre_m"])
+    whole = (z > 3.1 * 0.002 + 0.5 * 0.002) & (z < 0.02 - 3.1 * 0.002 - 0.5 * 0.002)
+    assert np.isfinite(read[whole]).all() and whole.any()
+    compression = bagnold.G * 0.02 / bagnold.NUMERICS["sound_speed"] ** 2
+    assert read[whole] == pytest.approx(1.0, abs=2 * compression)
+    bed_plane = budget["viscous_share"][0] + budget["pressure_share"][0]
+    assert 0.0 <= bed_plane <= 1.0 + 1e-6
