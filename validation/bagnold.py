@@ -196,40 +196,53 @@ def load_shares(state: solver.State, c: solver.Constants, depth: float) -> dict 
     return shares
 
 
+def plane_shares(state: solver.State, c: solver.Constants, rows: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The viscous and the pressure term's down-slope force on all the particles above each
+    plane z = k l0 (k = 0 .. rows - 1), over those particles' down-slope weight, minus signs
+    dropped ((rows,) each, NaN above the layer): in steady flow the continuum has 1 and 0 (the
+    weight above a plane is carried by the shear stress on it). From the last step's viscous
+    change and the pressure gradient at the step's end (which equals the corrector's grad p^{n+1}
+    at r* to 4e-5 of the weight, measured). None before the first step."""
+    accelerations = _downslope_accelerations(state, c)
+    if accelerations is None:
+        return None
+    viscous, pressure = accelerations
+    y = state.particles.position[state.particles.first_fluid:, 1]
+    order = np.argsort(-y)
+    above = np.searchsorted(-y[order], -np.arange(rows) * c.l0, side="right")  # count with y >= plane
+    shares = []
+    for acceleration in (viscous, pressure):
+        cumulative = np.concatenate([[0.0], np.cumsum(acceleration[order])])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            shares.append(np.where(above > 0, -cumulative[above] / above, np.nan))
+    return shares[0], shares[1]
+
+
 def force_budget(state: solver.State, c: solver.Constants, theta: float, rows: int) -> dict | None:
     """Where the discrete layer departs from the continuum's steady state, row by row (issue 11:
     the operators' errors on the particles' actual, flowing positions). Rows are l0 tall from the
     bed up; each entry is (rows,), NaN where a row is empty. In steady flow the continuum has:
 
-    - "viscous_share" / "pressure_share": the viscous and the pressure term's down-slope force on
-      all the particles above the row's lower edge, over their weight's down-slope part (minus
-      signs dropped): 1 and 0 (the weight above a plane is carried by the shear stress on it);
+    - "viscous_share" / "pressure_share": ``plane_shares`` of this state: 1 and 0;
     - "strain_rate_read": Eq. 15's du/dz of the linear shear u = (y, 0) evaluated at the actual
       positions (2 E_xy, 1/s per 1/s): 1 for a consistent operator;
     - "mech_over_lithostatic": p_mech (Eq. 16) over rho g cos(theta) times the mass above per area
       (the lithostatic pressure the weight fixes): 1.
     A friction error of eps moves the speed by flow_rule_sensitivity * eps (7 eps at 25 deg).
-    None before the first step."""
-    accelerations = _downslope_accelerations(state, c)
-    if accelerations is None:
+    The shares of one state are not those of the flow: a state that a schedule samples follows a
+    step shortened to land on the sample time, and there the viscous share reads 1.022 where the
+    mean over every step is 0.9985 (session 22, 3.1 l0, 20 rows); ``measure`` therefore averages
+    the shares over every step of its window. None before the first step."""
+    shares = plane_shares(state, c, rows)
+    if shares is None:
         return None
     from wcmps.particles import FLUID
 
-    viscous, pressure = accelerations
     p = state.particles
     s = p.first_fluid
     nl = solver.ensure_neighbours(state, c, 0.0)
     y = p.position[s:, 1]
     row = np.floor(y / c.l0).astype(int)
-    # planes at the rows' lower edges: the particles above each, by height from the top down
-    order = np.argsort(-y)
-    planes = np.arange(rows) * c.l0
-    above = np.searchsorted(-y[order], -planes, side="right")  # count with y >= plane
-    cumulative_viscous = np.concatenate([[0.0], np.cumsum(viscous[order])])
-    cumulative_pressure = np.concatenate([[0.0], np.cumsum(pressure[order])])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        viscous_share = np.where(above > 0, -cumulative_viscous[above] / above, np.nan)
-        pressure_share = np.where(above > 0, -cumulative_pressure[above] / above, np.nan)
     is_fluid = p.kind == FLUID
     shear = np.zeros_like(p.velocity)
     shear[s:, 0] = p.position[s:, 1]
@@ -238,9 +251,9 @@ def force_budget(state: solver.State, c: solver.Constants, theta: float, rows: i
     mech = np.zeros(p.count)
     operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, s, p.count, mech, c.period)
     rank = np.empty(y.size)
-    rank[order] = np.arange(y.size)
+    rank[np.argsort(-y)] = np.arange(y.size)
     lithostatic = G * math.cos(theta) * c.particle_mass * (rank + 0.5) / c.period  # Pa: the mass above per area
-    return {"viscous_share": viscous_share, "pressure_share": pressure_share,
+    return {"viscous_share": shares[0], "pressure_share": shares[1],
             "strain_rate_read": _row_means(2.0 * tensor[s:, 2], row, rows),
             "mech_over_lithostatic": _row_means(mech[s:], row, rows) / _row_means(lithostatic, row, rows)}
 
@@ -344,12 +357,18 @@ def window_summary(profiles: list[np.ndarray], speeds: list[float], depth: float
                         "bagnold_m_per_s": exact.round(5).tolist()}}
 
 
-def _mean_budget(budgets: list[dict], depth: float, l0: float) -> dict | None:
-    """The time mean of ``force_budget`` over the window, per row, and its mean over the bulk
-    rows (from 2 l0 above the bed to 4 l0 below the surface, away from the bed's and the free
-    surface's truncated kernels); None without a sample."""
+def _mean_budget(budgets: list[dict], depth: float, l0: float, step_shares: dict) -> dict | None:
+    """The mean of ``force_budget`` over the window's samples, per row, with the two shares
+    replaced by their time-weighted mean over every step of the window (``step_shares``: sums of
+    dt times ``plane_shares``, and of dt); and each entry's mean over the bulk rows (from 2 l0
+    above the bed to 4 l0 below the surface, away from the bed's and the free surface's truncated
+    kernels). None without a sample."""
     if not budgets:
         return None
+    if step_shares["time"] > 0.0:
+        for budget in budgets:
+            budget["viscous_share"] = step_shares["viscous"] / step_shares["time"]
+            budget["pressure_share"] = step_shares["pressure"] / step_shares["time"]
     rows = len(budgets[0]["viscous_share"])
     centres = (np.arange(rows) + 0.5) * l0
     bulk = (centres > 2 * l0) & (centres < depth - 4 * l0)
@@ -378,6 +397,7 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
     state = solver.new_state(particles)
     history = []
     window_profiles, window_speeds, window_budgets = [], [], []
+    step_shares = {"viscous": 0.0, "pressure": 0.0, "time": 0.0}  # time-weighted sums over every step
     theta = math.radians(theta_deg)
     rows = int(math.ceil(depth / l0)) + 2
 
@@ -395,10 +415,20 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
                         "mean_nearest_neighbour_l0": spacing, "closest_pair_l0": closest,
                         "downslope_load_share": load_shares(st, c, depth)})
 
+    def accumulate(st, _c):
+        # the steps that start inside the window: the one ending at average_from acted before it
+        if average_from is None or st.last_dt == 0.0 or st.time - st.last_dt < average_from - 1e-9:
+            return
+        shares = plane_shares(st, c, rows)
+        if shares is not None:
+            step_shares["viscous"] = step_shares["viscous"] + st.last_dt * shares[0]
+            step_shares["pressure"] = step_shares["pressure"] + st.last_dt * shares[1]
+            step_shares["time"] += st.last_dt
+
     start = time.perf_counter()
     failure = None
     try:
-        solver.run(state, c, end_time, [solver.Schedule(record, interval=sample)])
+        solver.run(state, c, end_time, [solver.Schedule(record, interval=sample), solver.Schedule(accumulate, every=1)])
     except SimulationError as error:  # a variant that blows up is a result too: keep its history
         failure = str(error)
     wall = time.perf_counter() - start
@@ -430,6 +460,7 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
         "profile": {"z_m": centres.round(6).tolist(), "simulated_m_per_s": np.round(simulated, 5).tolist(),
                     "bagnold_m_per_s": exact.round(5).tolist()},
         "window": (window_summary(window_profiles, window_speeds, depth, l0, theta)
-                   | {"from_s": average_from, "force_budget": _mean_budget(window_budgets, depth, l0)}
+                   | {"from_s": average_from,
+                      "force_budget": _mean_budget(window_budgets, depth, l0, step_shares)}
                    if window_speeds else None),
     }

@@ -176,3 +176,23 @@ def test_the_force_budget_reads_the_lattice_exactly_and_the_bed_holds_the_weight
     assert read[whole] == pytest.approx(1.0, abs=2 * compression)
     bed_plane = budget["viscous_share"][0] + budget["pressure_share"][0]
     assert 0.0 <= bed_plane <= 1.0 + 1e-6
+
+
+def test_the_every_step_shares_close_the_layers_momentum_budget():
+    """Between two samples the layer's mean down-slope velocity changes by g sin(theta) T
+    (1 - viscous share - pressure share) at the bed plane, the shares being the window's
+    time-weighted means over every step: a step changes the velocity only by gravity, the viscous
+    solve and the pressure terms (no wall is crossed in this layer). What is not exact is the
+    pressure share, evaluated at the step's end rather than at the corrector's r*: 4e-5 of the
+    weight in steady flow (session 22); 1e-3 of the gravity impulse bounds it with room for the
+    transient from rest, where grad p changes fastest."""
+    theta_deg, start, end = 25.0, 0.04, 0.1
+    result = bagnold.measure(theta_deg, depth=0.02, l0=0.002, end_time=end, sample=0.02, average_from=start,
+                             numerics={"particle_shifting": "xu"})
+    speeds = [h["mean_speed_m_per_s"] for h in result["history"]]
+    times = [h["time_s"] for h in result["history"]]
+    change = speeds[int(np.argmin(np.abs(np.array(times) - end)))] - speeds[int(np.argmin(np.abs(np.array(times) - start)))]
+    budget = result["window"]["force_budget"]
+    impulse = bagnold.G * math.sin(math.radians(theta_deg)) * (end - start)
+    predicted = impulse * (1.0 - budget["viscous_share"][0] - budget["pressure_share"][0])
+    assert change == pytest.approx(predicted, abs=1e-3 * impulse)
