@@ -154,7 +154,8 @@ def _nearest_neighbour_mean(position: np.ndarray, period: float, l0: float) -> t
     """Mean and smallest distance to the nearest other particle, in l0 (periodic in x)."""
     wrapped = position.copy()
     wrapped[:, 0] %= period
-    span = wrapped[:, 1].max() - wrapped[:, 1].min() + 10 * l0
+    wrapped[:, 1] -= wrapped[:, 1].min()  # the tree's box starts at 0: a grain on the bed line may sit at y < 0
+    span = wrapped[:, 1].max() + 10 * l0
     distance = cKDTree(wrapped, boxsize=[period, 10 * span]).query(wrapped, k=2)[0][:, 1]
     return float(distance.mean() / l0), float(distance.min() / l0)
 

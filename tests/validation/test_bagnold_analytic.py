@@ -196,3 +196,14 @@ def test_the_every_step_shares_close_the_layers_momentum_budget():
     impulse = bagnold.G * math.sin(math.radians(theta_deg)) * (end - start)
     predicted = impulse * (1.0 - budget["viscous_share"][0] - budget["pressure_share"][0])
     assert change == pytest.approx(predicted, abs=1e-3 * impulse)
+
+
+def test_the_spacing_diagnostic_takes_a_grain_below_the_bed_line():
+    """A grain put back on the bed's line by the wall-crossing correction can sit a hair below
+    y = 0; the nearest-neighbour diagnostic must still measure (it once raised in scipy's
+    periodic tree): on a 2-row lattice lowered by 1e-9 m the mean spacing is l0."""
+    l0, columns = 0.002, 12
+    x, y = np.meshgrid((np.arange(columns) + 0.5) * l0, np.array([0.0, l0]) - 1e-9)
+    position = np.column_stack([x.ravel(), y.ravel()])
+    mean, closest = bagnold._nearest_neighbour_mean(position, columns * l0, l0)
+    assert mean == pytest.approx(1.0) and closest == pytest.approx(1.0)
