@@ -260,13 +260,13 @@ def force_budget(state: solver.State, c: solver.Constants, theta: float, rows: i
 
 
 def _strain_rate_of(p, c: solver.Constants, nl, is_fluid: np.ndarray, velocity: np.ndarray,
-                          tensor: np.ndarray, magnitude: np.ndarray) -> None:
+                    tensor: np.ndarray, magnitude: np.ndarray) -> None:
     """Eq. 15 (or the scene's corrected form) of ``velocity`` (N, 2) at the particles' positions,
     the walls' conditions as the solver applies them with a stuck wall (factors 1)."""
     stick = np.ones((p.count, 2))
     operators.strain_rate(p.position, velocity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
-                                 nl.offsets, nl.neighbours, c.re, c.n0, 2, p.first_fluid, p.count, tensor,
-                                 magnitude, c.period, c.corrected_strain_rate)
+                          nl.offsets, nl.neighbours, c.re, c.n0, 2, p.first_fluid, p.count, tensor,
+                          magnitude, c.period, c.corrected_strain_rate)
 
 
 def _row_means(values: np.ndarray, row: np.ndarray, rows: int) -> np.ndarray:
@@ -337,11 +337,9 @@ def window_summary(profiles: list[np.ndarray], speeds: list[float], depth: float
     """The time-averaged state over the averaging window: the mean speed, its range, the profile
     per bin beside Bagnold's, and the profile's shape error. The shape is u / u_mean against
     Bagnold's own u / u_mean: it does not depend on the level of mu(I), only on the law's form, so
-    it is told apart from the flow rule's speed (which mu(I)'s flatness makes sensitive: module
-    docstring of tests/validation/test_bagnold_particles.py)."""
-    stacked = np.array(profiles)
-    seen = np.isfinite(stacked).sum(axis=0)
-    profile = np.where(seen > 0, np.nansum(stacked, axis=0) / np.maximum(seen, 1), np.nan)
+    it is told apart from the flow rule's speed (which mu(I)'s flatness makes sensitive:
+    ``flow_rule_sensitivity``)."""
+    profile = _nan_mean(np.array(profiles))
     centres = (np.arange(profile.size) + 0.5) * l0
     filled = np.isfinite(profile) & (centres < depth)
     exact = bagnold_profile(centres[filled], depth, theta)
@@ -356,6 +354,13 @@ def window_summary(profiles: list[np.ndarray], speeds: list[float], depth: float
             "shape_max_error": float(np.abs(shape_error).max()),
             "profile": {"z_m": centres[filled].round(6).tolist(), "simulated_m_per_s": simulated.round(5).tolist(),
                         "bagnold_m_per_s": exact.round(5).tolist()}}
+
+
+def _nan_mean(stacked: np.ndarray) -> np.ndarray:
+    """Mean over the first axis of (samples, rows), skipping NaN (an empty row in a sample); NaN
+    where a row was empty in every sample (without numpy's warning for an all-NaN column)."""
+    seen = np.isfinite(stacked).sum(axis=0)
+    return np.where(seen > 0, np.nansum(stacked, axis=0) / np.maximum(seen, 1), np.nan)
 
 
 def _mean_budget(budgets: list[dict], depth: float, l0: float, step_shares: dict) -> dict | None:
@@ -375,9 +380,7 @@ def _mean_budget(budgets: list[dict], depth: float, l0: float, step_shares: dict
     bulk = (centres > 2 * l0) & (centres < depth - 4 * l0)
     result = {"row_centre_m": centres.round(6).tolist()}
     for key in budgets[0]:
-        stacked = np.array([b[key] for b in budgets])
-        seen = np.isfinite(stacked).sum(axis=0)
-        mean = np.where(seen > 0, np.nansum(stacked, axis=0) / np.maximum(seen, 1), np.nan)
+        mean = _nan_mean(np.array([b[key] for b in budgets]))
         result[key] = [None if not np.isfinite(v) else round(float(v), 5) for v in mean]
         inside = mean[bulk][np.isfinite(mean[bulk])]
         result[f"{key}_bulk_mean"] = float(inside.mean()) if inside.size else None
@@ -390,8 +393,9 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
     """Run the layer from rest and compare it with the steady analytic state (SI units).
     average_from (s): also average the mean speed and the binned profile over the samples from
     then to end_time ("window"), where the Xu-shifted layer's speed wanders by a few % from one
-    second to the next, so a single last state says less than the window's mean.
-    columns: the period in spacings (``layer_scene``)."""
+    second to the next, so a single last state says less than the window's mean; with it the
+    window's ``force_budget``, whose shares are summed over every step of the window (one more
+    pressure gradient per step there). columns: the period in spacings (``layer_scene``)."""
     scene = layer_scene(theta_deg, depth, l0, end_time, numerics, material, columns)
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
