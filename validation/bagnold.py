@@ -219,24 +219,17 @@ def plane_shares(state: solver.State, c: solver.Constants, rows: int) -> tuple[n
     return shares[0], shares[1]
 
 
-def force_budget(state: solver.State, c: solver.Constants, theta: float, rows: int) -> dict | None:
-    """Where the discrete layer departs from the continuum's steady state, row by row (issue 11:
-    the operators' errors on the particles' actual, flowing positions). Rows are l0 tall from the
-    bed up; each entry is (rows,), NaN where a row is empty. In steady flow the continuum has:
+def law_inputs(state: solver.State, c: solver.Constants, theta: float, rows: int) -> dict:
+    """What the granular law reads in the discrete layer, row by row (issue 11: the operators'
+    errors on the particles' actual, flowing positions); rows l0 tall from the bed up, each entry
+    (rows,), NaN where a row is empty. In the continuum both are 1:
 
-    - "viscous_share" / "pressure_share": ``plane_shares`` of this state: 1 and 0;
     - "strain_rate_read": Eq. 15's du/dz of the linear shear u = (y, 0) evaluated at the actual
-      positions (2 E_xy, 1/s per 1/s): 1 for a consistent operator;
+      positions (2 E_xy, 1/s per 1/s);
     - "mech_over_lithostatic": p_mech (Eq. 16) over rho g cos(theta) times the mass above per area
-      (the lithostatic pressure the weight fixes): 1.
-    A friction error of eps moves the speed by flow_rule_sensitivity * eps (7 eps at 25 deg).
-    The shares of one state are not those of the flow: a state that a schedule samples follows a
-    step shortened to land on the sample time, and there the viscous share reads 1.022 where the
-    mean over every step is 0.9985 (session 22, 3.1 l0, 20 rows); ``measure`` therefore averages
-    the shares over every step of its window. None before the first step."""
-    shares = plane_shares(state, c, rows)
-    if shares is None:
-        return None
+      (the lithostatic pressure the weight fixes).
+    With ``plane_shares`` (who carries the weight) this is the window's "force_budget" in
+    ``measure``. A friction error of eps moves the speed by flow_rule_sensitivity * eps."""
     from wcmps.particles import FLUID
 
     p = state.particles
@@ -254,8 +247,7 @@ def force_budget(state: solver.State, c: solver.Constants, theta: float, rows: i
     rank = np.empty(y.size)
     rank[np.argsort(-y)] = np.arange(y.size)
     lithostatic = G * math.cos(theta) * c.particle_mass * (rank + 0.5) / c.period  # Pa: the mass above per area
-    return {"viscous_share": shares[0], "pressure_share": shares[1],
-            "strain_rate_read": _row_means(2.0 * tensor[s:, 2], row, rows),
+    return {"strain_rate_read": _row_means(2.0 * tensor[s:, 2], row, rows),
             "mech_over_lithostatic": _row_means(mech[s:], row, rows) / _row_means(lithostatic, row, rows)}
 
 
@@ -363,24 +355,25 @@ def _nan_mean(stacked: np.ndarray) -> np.ndarray:
     return np.where(seen > 0, np.nansum(stacked, axis=0) / np.maximum(seen, 1), np.nan)
 
 
-def _mean_budget(budgets: list[dict], depth: float, l0: float, step_shares: dict) -> dict | None:
-    """The mean of ``force_budget`` over the window's samples, per row, with the two shares
-    replaced by their time-weighted mean over every step of the window (``step_shares``: sums of
-    dt times ``plane_shares``, and of dt); and each entry's mean over the bulk rows (from 2 l0
-    above the bed to 4 l0 below the surface, away from the bed's and the free surface's truncated
-    kernels). None without a sample."""
-    if not budgets:
+def _mean_budget(samples: list[dict], depth: float, l0: float, step_shares: dict) -> dict | None:
+    """The window's force budget: the mean of ``law_inputs`` over its samples, per row, and the
+    viscous and pressure shares (``plane_shares``) as their time-weighted mean over every step of
+    the window (``step_shares``: sums of dt times the shares, and of dt). Not the shares of the
+    sampled states: a sample follows a step shortened to land on its time, and there the viscous
+    share reads 1.022 where the mean over every step is 0.9985 (session 22, 3.1 l0, 20 rows).
+    Each entry also gets its mean over the bulk rows (from 2 l0 above the bed to 4 l0 below the
+    surface, away from the bed's and the free surface's truncated kernels). None without a
+    sample or a step."""
+    if not samples or step_shares["time"] == 0.0:
         return None
-    if step_shares["time"] > 0.0:
-        for budget in budgets:
-            budget["viscous_share"] = step_shares["viscous"] / step_shares["time"]
-            budget["pressure_share"] = step_shares["pressure"] / step_shares["time"]
-    rows = len(budgets[0]["viscous_share"])
+    means = {key: _nan_mean(np.array([sample[key] for sample in samples])) for key in samples[0]}
+    means["viscous_share"] = step_shares["viscous"] / step_shares["time"]
+    means["pressure_share"] = step_shares["pressure"] / step_shares["time"]
+    rows = len(means["viscous_share"])
     centres = (np.arange(rows) + 0.5) * l0
     bulk = (centres > 2 * l0) & (centres < depth - 4 * l0)
     result = {"row_centre_m": centres.round(6).tolist()}
-    for key in budgets[0]:
-        mean = _nan_mean(np.array([b[key] for b in budgets]))
+    for key, mean in means.items():
         result[key] = [None if not np.isfinite(v) else round(float(v), 5) for v in mean]
         inside = mean[bulk][np.isfinite(mean[bulk])]
         result[f"{key}_bulk_mean"] = float(inside.mean()) if inside.size else None
@@ -394,14 +387,14 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
     average_from (s): also average the mean speed and the binned profile over the samples from
     then to end_time ("window"), where the Xu-shifted layer's speed wanders by a few % from one
     second to the next, so a single last state says less than the window's mean; with it the
-    window's ``force_budget``, whose shares are summed over every step of the window (one more
-    pressure gradient per step there). columns: the period in spacings (``layer_scene``)."""
+    window's "force_budget" (``_mean_budget``), whose shares are summed over every step of the
+    window (one more pressure gradient per step there). columns: the period in spacings (``layer_scene``)."""
     scene = layer_scene(theta_deg, depth, l0, end_time, numerics, material, columns)
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
     history = []
-    window_profiles, window_speeds, window_budgets = [], [], []
+    window_profiles, window_speeds, window_inputs = [], [], []
     step_shares = {"viscous": 0.0, "pressure": 0.0, "time": 0.0}  # time-weighted sums over every step
     theta = math.radians(theta_deg)
     rows = int(math.ceil(depth / l0)) + 2
@@ -412,9 +405,7 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
         if average_from is not None and st.time >= average_from - 1e-9:
             window_profiles.append(binned_profile(p.position[p.first_fluid:], p.velocity[p.first_fluid:], l0, rows))
             window_speeds.append(float(u.mean()))
-            budget = force_budget(st, c, theta, rows)
-            if budget is not None:
-                window_budgets.append(budget)
+            window_inputs.append(law_inputs(st, c, theta, rows))
         spacing, closest = _nearest_neighbour_mean(p.position[p.first_fluid:], c.period, l0)
         history.append({"time_s": round(st.time, 6), "mean_speed_m_per_s": float(u.mean()),
                         "mean_nearest_neighbour_l0": spacing, "closest_pair_l0": closest,
@@ -422,7 +413,7 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
 
     def accumulate(st, _c):
         # the steps that start inside the window: the one ending at average_from acted before it
-        if average_from is None or st.last_dt == 0.0 or st.time - st.last_dt < average_from - 1e-9:
+        if st.last_dt == 0.0 or st.time - st.last_dt < average_from - 1e-9:
             return
         shares = plane_shares(st, c, rows)
         if shares is not None:
@@ -433,7 +424,10 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
     start = time.perf_counter()
     failure = None
     try:
-        solver.run(state, c, end_time, [solver.Schedule(record, interval=sample), solver.Schedule(accumulate, every=1)])
+        schedules = [solver.Schedule(record, interval=sample)]
+        if average_from is not None:  # the window's shares, summed over every step
+            schedules.append(solver.Schedule(accumulate, every=1))
+        solver.run(state, c, end_time, schedules)
     except SimulationError as error:  # a variant that blows up is a result too: keep its history
         failure = str(error)
     wall = time.perf_counter() - start
@@ -466,6 +460,6 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
                     "bagnold_m_per_s": exact.round(5).tolist()},
         "window": (window_summary(window_profiles, window_speeds, depth, l0, theta)
                    | {"from_s": average_from,
-                      "force_budget": _mean_budget(window_budgets, depth, l0, step_shares)}
+                      "force_budget": _mean_budget(window_inputs, depth, l0, step_shares)}
                    if window_speeds else None),
     }

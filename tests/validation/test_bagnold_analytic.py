@@ -158,7 +158,7 @@ def test_the_flow_rule_magnifies_a_friction_error_by_its_sensitivity():
 
 
 def test_the_force_budget_reads_the_lattice_exactly_and_the_bed_holds_the_weight():
-    """force_budget on the layer's first 20 ms (still on its lattice, l0 = 2 mm, 20 mm deep):
+    """The window's force budget on the layer's first 20 ms (still on its lattice, l0 = 2 mm, 20 mm deep):
     Eq. 15 reads the linear shear u = (y, 0) exactly in the rows whose kernel is whole (the
     square lattice's sum of dy^2 W / r^2 is half of n0 by its symmetry), up to the layer's weakly
     compressible strain under its own weight, g H / c0^2 = 8.7e-4, which a load applied at once
