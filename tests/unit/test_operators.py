@@ -114,6 +114,32 @@ def test_symmetric_pressure_gradient_equals_eq5_on_the_lattice_and_repels_equal_
     assert expected[True][0] > 0.0  # the crowd is on the +x side
 
 
+def test_the_symmetric_pressure_gradient_conserves_momentum_where_eq5_with_p_min_does_not():
+    """Newton's third law for the pressure forces. The symmetric form's pair term (p_i + p_j) e_ij
+    is antisymmetric in i, j (e_ji = -e_ij), so over a set of particles that are all evaluated the
+    pressure forces sum to zero, whatever the arrangement and the pressures: a periodic layer's
+    pressure cannot push itself along. Under p_min the pair term (p_j - p_min,i) e_ij is not, and
+    a disordered set with a noisy pressure exerts a net force on itself (on the 20-row mu(I)
+    incline at re = 2.1 l0 it carried 2.6 % of the layer's down-slope weight, the symmetric form
+    0.01 %; benchmarks/measured/session23_2026-12-24.md).
+
+    Tolerance: the sum cancels terms of p / l0 ~ 1e6 Pa/m over ~1e4 pairs, so round-off leaves
+    ~1e-16 * 1e6 * sqrt(1e4) ~ 1e-8 Pa/m; we allow 1e-6 and require the p_min sum to exceed
+    1e3 Pa/m (it is a per-particle disorder force of order p / l0 * jitter, summed over 441)."""
+    position, nl, _ = setup_lattice(jitter=0.2)
+    n = position.shape[0]
+    n0 = lattice_constants(L0, RE).n0
+    pressure = 1000.0 + 500.0 * np.random.default_rng(7).random(n)  # positive, as the clipped EOS gives
+    totals = {}
+    for symmetric in (False, True):
+        out = np.zeros((n, 2))
+        operators.pressure_gradient(position, pressure, nl.offsets, nl.neighbours, RE, n0, 2, 0, n, out, 0.0,
+                                    False, symmetric)
+        totals[symmetric] = out.sum(axis=0)
+    assert np.all(np.abs(totals[True]) < 1e-6), totals[True]
+    assert np.hypot(*totals[False]) > 1e3, totals[False]
+
+
 def _pressure_gradient(position, pressure, nl, corrected):
     n = position.shape[0]
     out = np.zeros((n, 2))
