@@ -382,13 +382,14 @@ def _mean_budget(samples: list[dict], depth: float, l0: float, step_shares: dict
 
 def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end_time: float = 7.0,
             sample: float = 0.25, numerics: dict | None = None, material: dict | None = None,
-            average_from: float | None = None, columns: int | None = None) -> dict:
+            average_from: float | None = None, columns: int | None = None, budget: bool = True) -> dict:
     """Run the layer from rest and compare it with the steady analytic state (SI units).
     average_from (s): also average the mean speed and the binned profile over the samples from
     then to end_time ("window"), where the Xu-shifted layer's speed wanders by a few % from one
     second to the next, so a single last state says less than the window's mean; with it the
     window's "force_budget" (``_mean_budget``), whose shares are summed over every step of the
-    window (one more pressure gradient per step there). columns: the period in spacings (``layer_scene``)."""
+    window (one more pressure gradient per step there; ``budget=False`` leaves it out, and the
+    window's "force_budget" is then None). columns: the period in spacings (``layer_scene``)."""
     scene = layer_scene(theta_deg, depth, l0, end_time, numerics, material, columns)
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
@@ -405,7 +406,8 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
         if average_from is not None and st.time >= average_from - 1e-9:
             window_profiles.append(binned_profile(p.position[p.first_fluid:], p.velocity[p.first_fluid:], l0, rows))
             window_speeds.append(float(u.mean()))
-            window_inputs.append(law_inputs(st, c, theta, rows))
+            if budget:
+                window_inputs.append(law_inputs(st, c, theta, rows))
         spacing, closest = _nearest_neighbour_mean(p.position[p.first_fluid:], c.period, l0)
         history.append({"time_s": round(st.time, 6), "mean_speed_m_per_s": float(u.mean()),
                         "mean_nearest_neighbour_l0": spacing, "closest_pair_l0": closest,
@@ -425,7 +427,7 @@ def measure(theta_deg: float = 25.0, depth: float = 0.04, l0: float = 0.002, end
     failure = None
     try:
         schedules = [solver.Schedule(record, interval=sample)]
-        if average_from is not None:  # the window's shares, summed over every step
+        if average_from is not None and budget:  # the window's shares, summed over every step
             schedules.append(solver.Schedule(accumulate, every=1))
         solver.run(state, c, end_time, schedules)
     except SimulationError as error:  # a variant that blows up is a result too: keep its history

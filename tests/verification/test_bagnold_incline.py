@@ -31,8 +31,6 @@ shape RMS 1.6 %, p_mech 1.03-1.13 of lithostatic below the top 6 rows (1.2-1.4 i
 146,812 steps, 326 s.
 """
 
-import math
-
 import pytest
 
 from validation import bagnold
@@ -47,7 +45,7 @@ NUMERICS = {"particle_shifting": "xu", "re_over_l0": 3.1,
 @pytest.mark.slow
 def test_steady_mu_i_flow_has_bagnolds_profile_and_the_flow_rules_speed():
     result = bagnold.measure(THETA_DEG, DEPTH, DEPTH / ROWS, end_time=9.0, sample=0.1, numerics=NUMERICS,
-                             average_from=6.0)
+                             average_from=6.0, budget=False)  # the window's speed and shape only
     assert result["failure"] is None, result["failure"]
     window = result["window"]
     assert window["samples"] >= 30, window["samples"]
