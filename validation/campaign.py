@@ -273,8 +273,10 @@ def study_cases(study: str | None, scene: str | Path = DEFAULT_SCENE, end_time: 
         values = tuple(_study_value(definition, value) for value in values)
     else:
         values = tuple(l0) if (study == "resolution" and l0) else definition.values
+    if study == "kernel_radius" and len(l0) > 1:
+        return radius_matrix_cases(scene, end_time, l0, values)
     if study != "resolution" and len(l0) > 1:
-        raise ValidationError("--l0 takes one spacing outside --study resolution")
+        raise ValidationError("--l0 takes one spacing outside --study resolution and --study kernel_radius")
     base = (("l0", l0[0]),) if (l0 and study != "resolution") else ()
     if definition.variants is not None:
         unknown = [value for value in values if value not in definition.variants]
@@ -286,6 +288,16 @@ def study_cases(study: str | None, scene: str | Path = DEFAULT_SCENE, end_time: 
     return [Case(f"{definition.key}_{_value_name(value)}", scene, base + ((definition.key, value),), end_time,
                  f"{definition.key} = {value:g}" if isinstance(value, float) else f"{definition.key} = {value}")
             for value in values]
+
+
+def radius_matrix_cases(scene: str, end_time: float | None, spacings: Sequence[float],
+                        ratios: Sequence[float]) -> list[Case]:
+    """``--study kernel_radius --l0 A B ...``: every spacing (m) at every re / l0, spacing by
+    spacing. Issue 11's matrix: at a fixed l0 the rate must not move with re / l0, and at a
+    fixed re / l0 it must settle as l0 shrinks (``radius_matrix`` reads both off the runs)."""
+    return [Case(f"re_over_l0_{ratio:g}_l0_{_value_name(spacing)}", scene, (("l0", spacing), ("re_over_l0", ratio)),
+                 end_time, f"l0 = {spacing:g} m, re_over_l0 = {ratio:g}")
+            for spacing in spacings for ratio in ratios]
 
 
 def _study_value(definition: Study, value: Any) -> Any:
@@ -994,6 +1006,57 @@ def convergence(rows: list[dict], finest: int = 3) -> list[dict]:
     return table
 
 
+RADIUS_MATRIX_COLUMNS = ("case", "l0_m", "re_over_l0", "orifice_width_m", "mean_neighbours",
+                         "steady_rate_kg_per_s_per_m", "steady_rate_standard_error_kg_per_s_per_m",
+                         "nrmse_surface_mean", "wall_seconds")
+RADIUS_LINE_COLUMNS = ("along", "fixed", "values", "rates_kg_per_s_per_m", "spread", "order", "order_values")
+
+
+def radius_matrix(rows: list[dict]) -> tuple[list[dict], list[dict]]:
+    """The kernel-radius study read as issue 11 asks (``rows``: the case rows of the complete and
+    other cases, with l0_m, re_over_l0, orifice_width_m and the steady rate).
+
+    Returns (cells, lines). cells: one row per complete case, by spacing then radius. lines: for
+    each spacing, the rate along re / l0 and its spread (max - min) / mean; for each re / l0 with
+    two or more spacings, the rate along l0, its spread, and the observed order of the rate in l0
+    (``metrics.observed_order``, Richardson) over the three finest spacings that cut the orifice
+    as wide as the finest does (NaN when fewer, or when the differences are not monotone)."""
+    complete = [row for row in rows if row.get("status") == "complete"
+                and row.get("steady_rate_kg_per_s_per_m") is not None
+                and math.isfinite(float(row["steady_rate_kg_per_s_per_m"]))]
+    cells = sorted(complete, key=lambda row: (-float(row["l0_m"]), float(row["re_over_l0"])))
+
+    def line(along: str, fixed_key: str, fixed: float, members: list[dict]) -> dict:
+        rates = [float(row["steady_rate_kg_per_s_per_m"]) for row in members]
+        entry = {"along": along, "fixed": f"{fixed_key} = {fixed:g}",
+                 "values": " ".join(f"{float(row[along]):g}" for row in members),
+                 "rates_kg_per_s_per_m": " ".join(f"{rate:.2f}" for rate in rates),
+                 "spread": (max(rates) - min(rates)) / (sum(rates) / len(rates)), "order": math.nan,
+                 "order_values": ""}
+        if along == "l0_m":
+            finest = min(members, key=lambda row: float(row["l0_m"]))
+            width = finest.get("orifice_width_m")
+            same = [row for row in sorted(members, key=lambda row: float(row["l0_m"]))
+                    if width is not None and row.get("orifice_width_m") is not None
+                    and abs(float(row["orifice_width_m"]) - float(width)) < 1e-9][:3]
+            if len(same) == 3:
+                entry["order"] = metrics.observed_order([float(row["l0_m"]) for row in same],
+                                                        [float(row["steady_rate_kg_per_s_per_m"]) for row in same])
+                entry["order_values"] = " ".join(f"{float(row['l0_m']):g}" for row in same)
+        return entry
+
+    lines = []
+    for spacing in sorted({float(row["l0_m"]) for row in cells}, reverse=True):
+        members = sorted((row for row in cells if float(row["l0_m"]) == spacing), key=lambda row: float(row["re_over_l0"]))
+        if len(members) >= 2:
+            lines.append(line("re_over_l0", "l0_m", spacing, members))
+    for ratio in sorted({float(row["re_over_l0"]) for row in cells}):
+        members = sorted((row for row in cells if float(row["re_over_l0"]) == ratio), key=lambda row: -float(row["l0_m"]))
+        if len(members) >= 2:
+            lines.append(line("l0_m", "re_over_l0", ratio, members))
+    return cells, lines
+
+
 CASE_COLUMNS = ("case", "setting", "status", "message", "l0_m", "orifice_width_m", "re_over_l0", "cfl",
                 "viscosity_treatment",
                 "end_time_s", "time_reached_s", "wall_seconds", "steps", "particles", "fluid_particles",
@@ -1145,7 +1208,8 @@ def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list
                         context: dict) -> list[dict]:
     """Everything the report shows, as files in ``folder``: the observables (data/), the scores
     computed from them (metrics.csv), the run table (cases.csv), convergence.csv for the
-    resolution study, campaign.json; then the report itself. Returns the metric rows."""
+    resolution study, radius_matrix.csv and radius_lines.csv for the kernel-radius study
+    (``radius_matrix``), campaign.json; then the report itself. Returns the metric rows."""
     from . import report
 
     folder.mkdir(parents=True)
@@ -1173,6 +1237,10 @@ def write_report_folder(folder: Path, reference: obs.Observables, outcomes: list
     if context.get("study") == "resolution":
         filled = [{**{c: math.nan for c in summary_columns}, **row} for row in case_rows]
         _write_table(folder / "convergence.csv", ("observable", "order", "l0_values_m"), convergence(filled))
+    if context.get("study") == "kernel_radius":
+        cells, lines = radius_matrix(case_rows)
+        _write_table(folder / "radius_matrix.csv", RADIUS_MATRIX_COLUMNS, cells)
+        _write_table(folder / "radius_lines.csv", RADIUS_LINE_COLUMNS, lines)
     observed_cases = [(outcome.case.name, outcome.case.setting, folder / "data" / outcome.case.name)
                       for outcome in outcomes if outcome.observables is not None]
     orifice_rows = orifice_summary(reference_folder, observed_cases)

@@ -565,6 +565,38 @@ def plot_error_against_time(cases: list[dict], columns: list[str], path: Path):
     return _save(figure, path)
 
 
+def plot_radius_matrix(cells: list[dict], reference_rate: float, path: Path):
+    """The steady rate against re / l0, one line per spacing l0 (error bars: the rate's standard
+    error), the DEM's rate as a dashed line: issue 11's criterion is that the lines are flat and
+    lie on one another. ``cells``: radius_matrix.csv's rows. Writes ``path`` and its PDF."""
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(6.0, 4.0))
+    spacings = sorted({number(cell["l0_m"]) for cell in cells}, reverse=True)
+    for colour, spacing in zip(_colours(len(spacings)), spacings):
+        line = sorted((cell for cell in cells if number(cell["l0_m"]) == spacing), key=lambda c: number(c["re_over_l0"]))
+        axis.errorbar([number(c["re_over_l0"]) for c in line], [number(c["steady_rate_kg_per_s_per_m"]) for c in line],
+                      yerr=[number(c["steady_rate_standard_error_kg_per_s_per_m"]) for c in line], color=colour,
+                      marker="o", capsize=3, **WCMPS_LINE, label=f"WC-MPS, l0 = {spacing * 1000:g} mm")
+    if math.isfinite(reference_rate):
+        axis.axhline(reference_rate, **DEM_STYLE)
+    axis.set_xlabel("kernel radius re / l0")
+    axis.set_ylabel("steady discharge rate (kg/s per m of depth)")
+    axis.tick_params(labelsize=TICK_SIZE)
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    return _save(figure, path)
+
+
+def _radius_lines_table(lines: list[dict]) -> Table:
+    rows = [(row["fixed"], row["along"].replace("re_over_l0", "re / l0").replace("l0_m", "l0 (m)"), row["values"],
+             row["rates_kg_per_s_per_m"], f"{100 * number(row['spread']):.1f} %",
+             "-" if row["along"] == "re_over_l0" else (_figure_number(row["order"], "{:.2f}") or "n/a")
+             + (f" ({row['order_values']} m)" if row["order_values"] else ""))
+            for row in lines]
+    return Table.of(("held fixed", "varied", "values", "steady rate (kg/s/m)", "spread (max - min) / mean",
+                     "order in l0 (spacings)"), rows)
+
+
 # ------------------------------------------------------------------ blocks
 
 
@@ -787,6 +819,21 @@ def blocks(folder: Path) -> list:
         plot_error_against_time(cases, columns, folder / "error_vs_time.png")
         content += [Heading("Speed and accuracy"),
                     Figure("error_vs_time.png", "Mean NRMSE against DEM of each observable against wall time.")]
+    radius_cells = read_table(folder / "radius_matrix.csv")
+    if radius_cells:
+        reference_rate = context.get("reference_steady_rate_kg_per_s_per_m")
+        plot_radius_matrix(radius_cells, math.nan if reference_rate is None else float(reference_rate),
+                           folder / "radius_matrix.png")
+        content += [Heading("Kernel radius and spacing"),
+                    Paragraph("The steady rate of each spacing l0 along the kernel radius re / l0, and of each "
+                              "radius along l0. A converged method gives flat lines that lie on one another: a "
+                              "small spread along re / l0 at a fixed l0, and along l0 a rate that settles "
+                              "(observed order p of Richardson's Q(l0) = Q0 + C l0^p over the three finest "
+                              "spacings that cut the orifice equally wide; n/a when fewer, or when the "
+                              "differences are not monotone, e.g. within the runs' scatter)."),
+                    _radius_lines_table(read_table(folder / "radius_lines.csv")),
+                    Figure("radius_matrix.png", "Steady discharge rate against re / l0 for each spacing; the "
+                                                "dashed line is the DEM's.")]
     convergence = read_table(folder / "convergence.csv")
     if convergence:
         content += [Heading("Convergence in l0"),

@@ -184,7 +184,7 @@ def _add_silo_options(parser: argparse.ArgumentParser, suffix: str = "") -> None
                         help="simulated discharge time of every case (default: the scene's end_time)" + suffix)
     parser.add_argument("--l0", type=float, nargs="+", default=None, metavar="M",
                         help="particle spacing in m for quick runs (several: the spacings of --study "
-                             "resolution)" + suffix)
+                             "resolution, or of the matrix of --study kernel_radius)" + suffix)
     parser.add_argument("--times", type=float, nargs="+", default=None, metavar="S",
                         help="surface-profile times in s (default 0.4 0.5 0.6 0.7, the paper's; those "
                              "within a shorter run otherwise)" + suffix)
@@ -275,7 +275,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "OUT/report/report.md and report.html. --study runs one case per setting, in parallel.",
         epilog="studies:\n"
                "  resolution     l0 = 5, 2.5, 2, 1.25 mm (or the --l0 values); adds the convergence order in l0\n"
-               "  kernel_radius  re / l0 = 2.1, 3.1, 4.0\n"
+               "  kernel_radius  re / l0 = 2.1, 3.1, 4.0; with several --l0, every spacing at every radius,\n"
+               "                 and the rate's spread along each line and its order in l0\n"
                "  viscosity      viscous term explicit / implicit (a case its dt bounds make too long is\n"
                "                 reported as refused, with the reason)\n"
                "  cfl            C = 0.2, 0.5, 1.0\n"

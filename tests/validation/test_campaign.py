@@ -477,6 +477,58 @@ def test_convergence_gives_the_steady_rate_order_over_equal_orifice_cuts():
     assert table["nrmse_steady_rate"]["l0_values_m"] == "0.00125 0.002 0.0025"
 
 
+def test_a_kernel_radius_matrix_is_every_spacing_at_every_radius():
+    cases = campaign.study_cases("kernel_radius", "s", 0.7, [0.005, 0.0025], [2.1, 4.0])
+    assert [c.overrides for c in cases] == [{"l0": 0.005, "re_over_l0": 2.1}, {"l0": 0.005, "re_over_l0": 4.0},
+                                            {"l0": 0.0025, "re_over_l0": 2.1}, {"l0": 0.0025, "re_over_l0": 4.0}]
+    assert len({c.name for c in cases}) == 4 and {c.end_time for c in cases} == {0.7}
+    assert cases[1].name == "re_over_l0_4_l0_5mm"
+    with pytest.raises(ValidationError, match="one spacing outside --study resolution and --study kernel_radius"):
+        campaign.study_cases("cfl", "s", None, [0.004, 0.003])
+
+
+def test_a_kernel_radius_matrix_report_gives_the_spread_and_the_order(tmp_path):
+    """Rates made to be 12 (1 + e) kg/s/m (no solver run; ``synthetic_observables``' discharge is
+    exactly linear): at l0 = 4 mm e = 0, 0.05, 0.15 along re / l0 = 2.1, 3.1, 4.0, a spread of
+    1.8 / 12.8 = 14.1 %; at re / l0 = 4.0, e = 0.05 + 25 l0 along l0 = 4, 2, 1 mm, which halves
+    its difference with each halving: order 1 exactly. The 2 mm case's refusal leaves it out."""
+    plan = obs.Plan(surface_times=(0.1, 0.2), velocity_time=0.2)
+    window = (0.1, 0.2)
+    settings = [(0.004, 2.1, 0.0), (0.004, 3.1, 0.05), (0.004, 4.0, 0.15), (0.002, 4.0, 0.1), (0.001, 4.0, 0.075)]
+    outcomes = []
+    for l0, ratio, error in settings:
+        case = campaign.Case(f"re_{ratio:g}_l0_{l0 * 1000:g}mm", "scene.toml", (("l0", l0), ("re_over_l0", ratio)),
+                             0.2, f"l0 = {l0:g} m, re_over_l0 = {ratio:g}")
+        stats = {"l0_m": l0, "re_over_l0": ratio, "orifice_width_m": 0.04, "wall_seconds": 1.0 / l0}
+        outcomes.append(campaign.CaseOutcome(case, "complete", "", "", stats, synthetic_observables(error, plan, window)))
+    refused = campaign.Case("re_2.1_l0_2mm", "scene.toml", (("l0", 0.002), ("re_over_l0", 2.1)), 0.2, "l0 = 0.002")
+    outcomes.append(campaign.CaseOutcome(refused, "refused", "the cfl bound allows dt <= ...", ""))
+    context = {"study": "kernel_radius", "study_label": "re / l0", "reference": "synthetic",
+               "reference_wall_seconds": 10.0, "reference_ranks": [2], "reference_depth_m": 0.04,
+               "kernel_width_m": 0.003, "grid_spacing_m": 0.002,
+               "plan": {"surface_fraction": 0.5, "band": 0.005, "steady_window": list(window)}, "note": "",
+               "campaign_wall_seconds": 1.0, "executor": "none"}
+    campaign.write_report_folder(tmp_path / "report", synthetic_observables(0.0, plan, window), outcomes, context)
+    cells = read_csv(tmp_path / "report" / "radius_matrix.csv")
+    assert [(float(c["l0_m"]), float(c["re_over_l0"])) for c in cells] == [(l0, r) for l0, r, _ in settings]
+    for cell, (_, _, error) in zip(cells, settings):
+        assert float(cell["steady_rate_kg_per_s_per_m"]) == pytest.approx(12.0 * (1 + error), rel=1e-9)
+    lines = {row["fixed"]: row for row in read_csv(tmp_path / "report" / "radius_lines.csv")}
+    assert set(lines) == {"l0_m = 0.004", "re_over_l0 = 4"}
+    assert float(lines["l0_m = 0.004"]["spread"]) == pytest.approx(1.8 / 12.8, rel=1e-9)
+    assert lines["l0_m = 0.004"]["values"] == "2.1 3.1 4"
+    assert math.isnan(float(lines["l0_m = 0.004"]["order"]))  # along the radius there is no order
+    assert float(lines["re_over_l0 = 4"]["order"]) == pytest.approx(1.0, abs=1e-9)
+    assert lines["re_over_l0 = 4"]["order_values"] == "0.001 0.002 0.004"
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "## Kernel radius and spacing" in text
+    table = next(t for t in markdown_tables(text) if t[0][0] == "held fixed")
+    assert ["l0_m = 0.004", "re / l0", "2.1 3.1 4", "12.00 12.60 13.80", "14.1 %", "-"] in table
+    assert ["re_over_l0 = 4", "l0 (m)", "0.004 0.002 0.001", "13.80 13.20 12.90", "6.8 %",
+            "1.00 (0.001 0.002 0.004 m)"] in table
+    assert (tmp_path / "report" / "radius_matrix.png").is_file()
+
+
 def test_study_values_replace_the_study_settings():
     assert [c.overrides["re_over_l0"] for c in campaign.study_cases("kernel_radius", "s", values=["2.1", "4"])] == \
         [2.1, 4.0]
