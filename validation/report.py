@@ -151,6 +151,17 @@ def _save(figure, path: Path):
     return figure
 
 
+def _finish(figure, axis, xlabel: str, ylabel: str, path: Path):
+    """Label a one-axis figure, give it the report's tick size and legend, and save it
+    (``_save``: PNG and PDF)."""
+    axis.set_xlabel(xlabel)
+    axis.set_ylabel(ylabel)
+    axis.tick_params(labelsize=TICK_SIZE)
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    return _save(figure, path)
+
+
 def shared_limits(curves: list[np.ndarray], margin: float = 0.05) -> tuple[float, float]:
     """One axis range (low, high) holding every finite value of ``curves`` (arrays in the
     plotted unit), widened by ``margin`` of the span on each side; (0, 1) if none is finite."""
@@ -250,12 +261,7 @@ def plot_discharge(folder: Path, cases: list[dict], path: Path):
         run = obs.read_discharge(folder / "data" / case["case"])
         axis.plot(run.time, run.mass_inside[0] - run.mass_inside, color=colour, **WCMPS_LINE,
                   label=f"WC-MPS {case['setting']}")
-    axis.set_xlabel("t (s) after opening")
-    axis.set_ylabel("discharged mass M(0) - M(t) (kg/m)")
-    axis.tick_params(labelsize=TICK_SIZE)
-    axis.legend(fontsize=7)
-    figure.tight_layout()
-    return _save(figure, path)
+    return _finish(figure, axis, "t (s) after opening", "discharged mass M(0) - M(t) (kg/m)", path)
 
 
 def plot_wall_zones(folder: Path, cases: list[dict], path: Path):
@@ -557,12 +563,7 @@ def plot_error_against_time(cases: list[dict], columns: list[str], path: Path):
         axis.annotate(case["setting"], (number(case["wall_seconds"]), 100.0 * number(case[columns[0]])),
                       fontsize=6, textcoords="offset points", xytext=(3, 3))
     axis.set_xscale("log")
-    axis.set_xlabel("wall time (s)")
-    axis.set_ylabel("NRMSE against DEM (%)")
-    axis.tick_params(labelsize=TICK_SIZE)
-    axis.legend(fontsize=7)
-    figure.tight_layout()
-    return _save(figure, path)
+    return _finish(figure, axis, "wall time (s)", "NRMSE against DEM (%)", path)
 
 
 def plot_radius_matrix(cells: list[dict], reference_rate: float, path: Path):
@@ -579,12 +580,7 @@ def plot_radius_matrix(cells: list[dict], reference_rate: float, path: Path):
                       marker="o", capsize=3, **WCMPS_LINE, label=f"WC-MPS, l0 = {spacing * 1000:g} mm")
     if math.isfinite(reference_rate):
         axis.axhline(reference_rate, **DEM_STYLE)
-    axis.set_xlabel("kernel radius re / l0")
-    axis.set_ylabel("steady discharge rate (kg/s per m of depth)")
-    axis.tick_params(labelsize=TICK_SIZE)
-    axis.legend(fontsize=7)
-    figure.tight_layout()
-    return _save(figure, path)
+    return _finish(figure, axis, "kernel radius re / l0", "steady discharge rate (kg/s per m of depth)", path)
 
 
 def _radius_lines_table(lines: list[dict]) -> Table:
