@@ -982,6 +982,19 @@ def summarise(scores: list[metrics.Score]) -> dict[str, float]:
     return summary
 
 
+def finest_equal_cuts(rows: list[dict], count: int = 3) -> list[dict]:
+    """The ``count`` finest of ``rows`` (each with l0_m and orifice_width_m) whose orifice is cut
+    as wide as the finest row's, finest first: the spacings a rate's observed order may be taken
+    over (a spacing that rounds the orifice differently changes the rate by the width's 3/2
+    power, which is not a discretisation error)."""
+    ordered = sorted(rows, key=lambda row: float(row["l0_m"]))
+    width = ordered[0].get("orifice_width_m") if ordered else None
+    if width is None:
+        return []
+    return [row for row in ordered if row.get("orifice_width_m") is not None
+            and abs(float(row["orifice_width_m"]) - float(width)) < 1e-9][:count]
+
+
 def convergence(rows: list[dict], finest: int = 3) -> list[dict]:
     """Apparent order p (error ~ l0^p) of each mean-NRMSE column from a log-log fit over the
     ``finest`` smallest spacings among the complete cases; and the observed order of the WC-MPS
@@ -995,9 +1008,7 @@ def convergence(rows: list[dict], finest: int = 3) -> list[dict]:
                                                                        [r[column] for r in finest_rows]),
               "l0_values_m": " ".join(f"{r['l0_m']:g}" for r in finest_rows)} for column in columns]
     if complete:
-        width = complete[0].get("orifice_width_m")
-        same = [r for r in complete if width is not None and r.get("orifice_width_m") is not None
-                and abs(r["orifice_width_m"] - width) < 1e-9][:3]
+        same = finest_equal_cuts(complete)
         if len(same) == 3:
             table.append({"observable": "steady_rate_self_convergence",
                           "order": metrics.observed_order([r["l0_m"] for r in same],
@@ -1034,11 +1045,7 @@ def radius_matrix(rows: list[dict]) -> tuple[list[dict], list[dict]]:
                  "spread": (max(rates) - min(rates)) / (sum(rates) / len(rates)), "order": math.nan,
                  "order_values": ""}
         if along == "l0_m":
-            finest = min(members, key=lambda row: float(row["l0_m"]))
-            width = finest.get("orifice_width_m")
-            same = [row for row in sorted(members, key=lambda row: float(row["l0_m"]))
-                    if width is not None and row.get("orifice_width_m") is not None
-                    and abs(float(row["orifice_width_m"]) - float(width)) < 1e-9][:3]
+            same = finest_equal_cuts(members)
             if len(same) == 3:
                 entry["order"] = metrics.observed_order([float(row["l0_m"]) for row in same],
                                                         [float(row["steady_rate_kg_per_s_per_m"]) for row in same])
