@@ -160,7 +160,7 @@ def validate(scene, out_dir: Path, show_progress: bool = True) -> dict:
     if result.status != "complete":
         # SimulationError: the CLI reports it in one line with the failed-run exit code
         raise SimulationError(f"the dam-break run stopped: {result.message}")
-    n0 = lattice_constants(scene.numerics.l0, scene.numerics.re).n0
+    n0 = lattice_constants(scene.numerics.l0, scene.numerics.re_density).n0  # the n0 of the n written
     times, fronts = front_history(out_dir / "vtk" / "particles.pvd", n0, scene.numerics.l0)
     gravity = float(np.hypot(*scene.numerics.gravity))
     comparisons = [compare(times, fronts, column_width, scene.geometry.width, gravity, e) for e in experiments.values()]

@@ -183,7 +183,7 @@ def _nearest(source: np.ndarray, targets: np.ndarray) -> np.ndarray:
 def build(scene: Scene) -> tuple[Particles, GeometryInfo]:
     """Initial particles (boundary first, then material) and a summary of what was built."""
     l0 = scene.numerics.l0
-    rows = boundary_rows(l0, scene.numerics.re)
+    rows = boundary_rows(l0, scene.numerics.support_radius)
     band = _boundary_candidates(scene, rows)
     band = band[_solid(band, scene)]
     in_gap = _in_orifice(band, scene)

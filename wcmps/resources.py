@@ -29,7 +29,7 @@ def estimated_particles(scene: Scene) -> int:
     l0 = scene.numerics.l0
     fluid = sum((math.ceil((b.x[1] - b.x[0]) / l0) + 1) * (math.ceil((b.y[1] - b.y[0]) / l0) + 1)
                 for b in scene.blocks)
-    rows = boundary_rows(l0, scene.numerics.re)
+    rows = boundary_rows(l0, scene.numerics.support_radius)
     across = math.ceil(scene.geometry.width / l0) + 1
     up = math.ceil(scene.geometry.height / l0) + 1
     top = rows if "top" in scene.geometry.walls else 0

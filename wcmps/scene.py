@@ -114,6 +114,11 @@ MATERIAL_SCHEMA = {
 NUMERICS_SCHEMA = {
     "l0": Key("float", low=0.0, low_open=True, unit="m", doc="initial particle spacing"),
     "re_over_l0": Key("float", default=3.1, low=2.0, high=4.5, doc="kernel radius re in units of l0"),
+    "density_radius_over_l0": Key("float_or_word", default="same", word="same", low=2.0, high=4.5,
+                                  doc="radius of the number density n_i (Eq. 3), hence of the pressure (Eq. 9) "
+                                      "and the free surface (Eq. 19), in units of l0; same = re_over_l0. The "
+                                      "other operators keep re. A larger radius averages n over more "
+                                      "neighbours (the silo's rate at re = 2.1 l0 is set by it: session 24)"),
     "sound_speed": Key("float_or_word", default="auto", low=0.0, low_open=True, unit="m/s",
                        doc="artificial sound speed c0; auto = sound_speed_factor * sqrt(2 g H)"),
     "sound_speed_factor": Key("float", default=10.0, low=3.0, high=1000.0,
@@ -346,11 +351,23 @@ class Numerics:
     front_back_sweeps: int = 1
     front_back_sweep_tolerance: float = 1e-6
     viscous_substeps: int = 1
+    density_radius_over_l0: float = 0.0  # resolved "same" is re_over_l0; 0 (not from a scene file) = the same
 
     @property
     def re(self) -> float:
-        """Kernel radius in m."""
+        """Kernel radius in m of every operator but the number density."""
         return self.re_over_l0 * self.l0
+
+    @property
+    def re_density(self) -> float:
+        """Radius in m of the number density (Eq. 3), numerics.density_radius_over_l0 l0."""
+        return (self.density_radius_over_l0 or self.re_over_l0) * self.l0
+
+    @property
+    def support_radius(self) -> float:
+        """The larger of the two radii, m: what the neighbour list, the wall rows and the orifice's
+        removal distance must cover."""
+        return max(self.re, self.re_density)
 
 
 @dataclass(frozen=True)
@@ -516,7 +533,7 @@ def _geometry(table: Any, numerics: dict[str, Any]) -> Geometry:
     base = {k: v for k, v in table.items() if k not in sub_tables}
     values = check_table("geometry", base, GEOMETRY_SCHEMA)
     l0 = numerics["l0"]
-    re = numerics["re_over_l0"] * l0
+    re = support_over_l0(numerics) * l0  # the orifice's removal distance clears both kernels
     width, height = values["width"], values["height"]
     if width < 4 * l0 or height < 4 * l0:
         raise SceneError(f"geometry.width and geometry.height must be at least 4 l0 = {4 * l0:g} m "
@@ -644,10 +661,16 @@ def _check_periodic(geometry: Geometry, numerics: Numerics) -> None:
     if sides:
         raise SceneError(f"geometry.periodic = true joins x = 0 to x = width, so geometry.walls cannot have "
                          f"{' or '.join(sides)}: remove {sides} from geometry.walls")
-    search = numerics.re + numerics.neighbour_skin * numerics.l0
+    search = numerics.support_radius + numerics.neighbour_skin * numerics.l0
     if geometry.width < 3.0 * search:
         raise SceneError(f"geometry.width = {geometry.width:g} m is too short a period: with geometry.periodic it "
                          f"must be at least 3 (re + skin) = {3.0 * search:g} m")
+
+
+def support_over_l0(numerics: Mapping[str, Any]) -> float:
+    """max(re_over_l0, density_radius_over_l0) of checked [numerics] values ("same" = re_over_l0)."""
+    density = numerics.get("density_radius_over_l0", "same")
+    return max(numerics["re_over_l0"], numerics["re_over_l0"] if density == "same" else density)
 
 
 def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, ...]) -> Numerics:
@@ -665,7 +688,9 @@ def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, .
                              "numerics.gravity = [0, 0]")
         fill_height = max(b.y[1] for b in blocks) - min(b.y[0] for b in blocks)
         sound_speed = values["sound_speed_factor"] * math.sqrt(2.0 * gravity * fill_height)
-    values = dict(values, sound_speed=float(sound_speed))
+    density_radius = values["density_radius_over_l0"]
+    values = dict(values, sound_speed=float(sound_speed),
+                  density_radius_over_l0=float(values["re_over_l0"] if density_radius == "same" else density_radius))
     _check_front_back_drag(values)
     _check_viscous_substeps(values, geometry)
     return Numerics(**values)

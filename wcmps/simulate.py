@@ -114,7 +114,7 @@ class Watch:
         p = state.particles
         start = p.first_fluid
         if p.count > start:
-            self.peak_compression = max(self.peak_compression, float(p.number_density[start:].max()) / c.n0)
+            self.peak_compression = max(self.peak_compression, float(p.number_density[start:].max()) / c.n0_density)
 
 
 @dataclass
@@ -510,7 +510,8 @@ def _metadata(scene, info, c, state, wall, status, message, end_time) -> dict:
         "particles": asdict(info) | {"total": info.total},
         "particles_now": state.particles.count,
         "removed_through_orifice": state.removed_count,
-        "lattice": {"n0": c.n0, "lambda_m2": c.laplacian_lambda, "re_m": c.re, "l0_m": c.l0},
+        "lattice": {"n0": c.n0, "lambda_m2": c.laplacian_lambda, "re_m": c.re, "l0_m": c.l0,
+                    "density_re_m": c.re_density, "density_n0": c.n0_density},
         "sound_speed_m_per_s": c.c0,
         "peak_speed_m_per_s": state.peak_speed,
         "sound_speed_over_peak_speed": c.c0 / state.peak_speed if state.peak_speed > 0 else None,

@@ -62,6 +62,9 @@ class Constants:
     coulomb_walls: bool  # some solid wall has the coulomb condition (boundaries.coulomb_stick runs)
     wall_area_norm: float  # 1 / (l0 Z), 1/m: wall length per volume of a particle's boundary weights
     front_back_coefficient: float  # 2 tan(delta) K / (rho0 T), m^2/kg; 0 = plain 2-D, no front/back friction
+    re_density: float  # m, radius of the number density (numerics.density_radius_over_l0; re unless set)
+    n0_density: float  # Eq. 2 at re_density: the n0 of Eqs. 9 and 19
+    support_radius: float  # m, max(re, re_density): the neighbour list's radius less its skin
     incremental_pressure: bool = False  # numerics.pressure_splitting = "incremental" or "incremental_lagged"
     lagged_pressure_gradient: bool = False  # numerics.pressure_splitting = "incremental_lagged"
     deviatoric_strain_rate: bool = False  # numerics.strain_rate_invariant = "deviatoric"
@@ -91,6 +94,7 @@ class Constants:
     def from_scene(scene: Scene) -> "Constants":
         num = scene.numerics
         lattice = lattice_constants(num.l0, num.re, DIMENSION)
+        rows = boundary_rows(num.l0, num.support_radius)
         model = rheology.MODELS[scene.material.rheology]
         return Constants(
             l0=num.l0, re=num.re, n0=lattice.n0, laplacian_lambda=lattice.laplacian_lambda,
@@ -101,15 +105,17 @@ class Constants:
             viscosity=model.bind(scene.material.parameters), needs_strain_rate=model.needs_strain_rate,
             needs_mech_pressure=model.needs_mech_pressure,
             container=(scene.geometry.width, scene.geometry.height), walls=scene.geometry.walls,
-            boundary_thickness=boundary_rows(num.l0, num.re) * num.l0, orifice=scene.geometry.orifice,
+            boundary_thickness=rows * num.l0, orifice=scene.geometry.orifice,
             orifice_gap=_orifice_gap(scene),
             implicit_viscosity=num.viscosity_treatment == "implicit", implicit_tolerance=num.implicit_tolerance,
             implicit_max_iterations=num.implicit_max_iterations, max_steps=num.max_steps,
             no_slip_beta_max=num.mirror_cap if num.wall_velocity == "mirrored" else 1.0,
             viscosity_cap=float(scene.material.parameters.get("mu_max", scene.material.parameters.get("viscosity", 0.0))),
             coulomb_walls=_has_coulomb_walls(scene),
-            wall_area_norm=1.0 / (num.l0 * boundaries.wall_coupling_sum(num.l0, num.re, boundary_rows(num.l0, num.re))),
+            wall_area_norm=1.0 / (num.l0 * boundaries.wall_coupling_sum(num.l0, num.re, rows)),
             front_back_coefficient=_front_back_coefficient(scene),
+            re_density=num.re_density, n0_density=lattice_constants(num.l0, num.re_density, DIMENSION).n0,
+            support_radius=num.support_radius,
             incremental_pressure=num.pressure_splitting in ("incremental", "incremental_lagged"),
             lagged_pressure_gradient=num.pressure_splitting == "incremental_lagged",
             deviatoric_strain_rate=num.strain_rate_invariant == "deviatoric",
@@ -284,7 +290,7 @@ def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float |
             return nl
     if c.period > 0.0:
         wrap_periodic(p, c.period)
-    nl = neighbours.build(p.position, c.re + c.skin, c.period)
+    nl = neighbours.build(p.position, c.support_radius + c.skin, c.period)
     state.neighbour_list = nl
     state.neighbour_builds += 1
     state.neighbour_entries_built += int(nl.offsets[-1])
@@ -418,8 +424,8 @@ def relax_packing(p: Particles, c: Constants, nl: neighbours.NeighbourList, mech
     operators.fluid_average(p.position, p.strain_rate, p.kind, nl.offsets, nl.neighbours, c.re, start, stop, shear,
                             c.period)
     surface = np.zeros(p.count, dtype=np.bool_)
-    operators.free_surface_layer(p.position, p.number_density, p.packing, p.kind, c.n0, c.beta, nl.offsets,
-                                 nl.neighbours, c.re, start, stop, surface, c.period)
+    operators.free_surface_layer(p.position, p.number_density, p.packing, p.kind, c.n0_density, c.beta,
+                                 nl.offsets, nl.neighbours, c.re_density, start, stop, surface, c.period)
     c.dilatancy.relax(shear[start:], mech[start:], ~surface[start:], dt, p.packing[start:])
 
 
@@ -626,7 +632,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
             velocity[:] = implicit_solve_warm(state, c, nl, is_fluid, stick, dt, front_back)[start:]
     p.position[start:] += dt * velocity
 
-    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, stop, p.number_density,
+    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re_density, 0, stop, p.number_density,
                              c.period)
     pressure_from_number_density(p, c, nl)
 
@@ -647,7 +653,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     if c.shifting_coefficient > 0:
         # the free-surface rule of the shifting is Eq. 19's: n_i <= beta packing_i n0
         relative = p.number_density if c.dilatancy is None else p.number_density / p.packing
-        shifting.apply(p.position, p.velocity, relative, p.kind, nl.offsets, nl.neighbours, c.re, c.n0,
+        # C_i = n_i / n0 is the number density's concentration, so its gradient has n's radius
+        shifting.apply(p.position, p.velocity, relative, p.kind, nl.offsets, nl.neighbours, c.re_density, c.n0_density,
                        c.beta, c.shifting_coefficient, c.l0, dt, start, c.period, c.shifting_form)
     corrections, through = boundaries.cross_walls(before, p.position[start:], velocity, c.container, c.walls,
                                                   c.boundary_thickness, c.orifice_gap, state.orifice_open,
@@ -755,7 +762,7 @@ def check_health(state: State, c: Constants) -> None:
         raise SimulationError(f"{where}: particle id {p.id[i]} left the domain at "
                               f"({p.position[i, 0]:.4g}, {p.position[i, 1]:.4g}) m")
     if p.count > start:
-        ratio = float(p.number_density[start:].max()) / c.n0
+        ratio = float(p.number_density[start:].max()) / c.n0_density
         if ratio > c.max_compression:
             raise SimulationError(f"{where}: number density reached {ratio:.3f} n0 > numerics.max_compression "
                                   f"= {c.max_compression:g} (raise numerics.sound_speed or lower numerics.cfl)")
@@ -779,7 +786,7 @@ def pressure_from_number_density(p, c: Constants, nl) -> None:
     """Eq. 9 with Eq. 19 for the fluid and (numerics.wall_pressure = "number_density") the wall
     rows, or the wall rows extrapolated from the fluid (``eos.extrapolated_wall_pressure``);
     then the ghosts copy their wall particle's."""
-    eos.tait_pressure(p.number_density, p.kind, c.n0, c.rho0, c.c0, c.beta, p.packing, p.pressure)
+    eos.tait_pressure(p.number_density, p.kind, c.n0_density, c.rho0, c.c0, c.beta, p.packing, p.pressure)
     if c.extrapolated_wall_pressure:
         eos.extrapolated_wall_pressure(p.position, p.kind, nl.offsets, nl.neighbours, c.re, c.rho0,
                                        c.gravity[0], c.gravity[1], p.pressure, c.period)
@@ -790,7 +797,7 @@ def initialise(state: State, c: Constants) -> None:
     """Number density and pressure of the initial configuration (before the first step)."""
     p = state.particles
     nl = ensure_neighbours(state, c, 0.0)
-    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re, 0, p.count, p.number_density,
+    operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re_density, 0, p.count, p.number_density,
                              c.period)
     pressure_from_number_density(p, c, nl)
     if c.orifice is not None and not p.plug.any():

@@ -24,19 +24,26 @@ RHO, G, DEPTH, L0 = 1000.0, 9.81, 0.1, 0.005
 
 @pytest.fixture(scope="module", params=[(1.0, "explicit", "number_density"), (0.5, "explicit", "number_density"),
                                         (1.0, "implicit", "number_density"), (1.0, "implicit", "extrapolated"),
-                                        (1.0, "implicit", "number_density", "incremental_lagged")],
+                                        (1.0, "implicit", "number_density", "pressure_splitting = \"incremental_lagged\""),
+                                        (1.0, "implicit", "number_density",
+                                         "density_radius_over_l0 = 4.0")],
                 ids=["alpha=1", "alpha=0.5", "implicit-viscosity", "extrapolated-wall-pressure",
-                     "predictor-gradient-lagged"])
+                     "predictor-gradient-lagged", "density-radius-4"])
 def settled(request):
     """The fully new-time pressure (alpha = 1), the split of Eq. 20 (alpha = 0.5), the implicit
-    viscous step, the wall pressure extrapolated from the material (numerics.wall_pressure), and
-    the predictor's grad p^n taken from the last corrector (numerics.pressure_splitting =
-    "incremental_lagged"; the others recompute it, the default "incremental")."""
-    alpha, treatment, wall_pressure, *splitting = request.param
-    splitting = f"\npressure_splitting = \"{splitting[0]}\"" if splitting else ""
+    viscous step, the wall pressure extrapolated from the material (numerics.wall_pressure), the
+    predictor's grad p^n taken from the last corrector (numerics.pressure_splitting =
+    "incremental_lagged"; the others recompute it, the default "incremental"), and the number
+    density on 4 l0 with the other operators on the default 3.1 l0 (numerics.density_radius_over_l0;
+    bins within 2.8 % of rho g h, measured). Not here: with the operators on 2.1 l0 Eq. 5's
+    gradient is not hydrostatic on the settled arrangement, 4.5 % low with n on 2.1 l0 and 8-16 %
+    high with n on 4 l0; its corrected form (pressure_gradient_operator = "corrected") is within
+    2 % at the bed either way (session 25)."""
+    alpha, treatment, wall_pressure, *extra = request.param
+    extra = "\n" + extra[0] if extra else ""
     scene = tank_scene(width=0.1, height=0.15, depth=DEPTH, l0=L0, viscosity=0.5, end_time=1.0,
                        extra_numerics=f"alpha = {alpha}\nviscosity_treatment = \"{treatment}\"\n"
-                                      f"wall_pressure = \"{wall_pressure}\"{splitting}")
+                                      f"wall_pressure = \"{wall_pressure}\"{extra}")
     particles, _ = geometry.build(scene)
     c = solver.Constants.from_scene(scene)
     state = solver.new_state(particles)
@@ -96,8 +103,11 @@ def test_no_particle_crosses_a_wall(settled):
 
 @pytest.mark.parametrize("settled", [(1.0, "explicit", "number_density"), (0.5, "explicit", "number_density"),
                                      (1.0, "implicit", "number_density"),
-                                     (1.0, "implicit", "number_density", "incremental_lagged")], indirect=True,
-                         ids=["alpha=1", "alpha=0.5", "implicit-viscosity", "predictor-gradient-lagged"])
+                                     (1.0, "implicit", "number_density", "pressure_splitting = \"incremental_lagged\""),
+                                     (1.0, "implicit", "number_density",
+                                      "density_radius_over_l0 = 4.0")], indirect=True,
+                         ids=["alpha=1", "alpha=0.5", "implicit-viscosity", "predictor-gradient-lagged",
+                              "density-radius-4"])
 def test_kinetic_energy_decays(settled):
     """The start-up sloshing decays (Eq. 9 walls). With extrapolated wall pressure there is
     little start-up sloshing to decay (kinetic energy peak 2.2e-4 against 1.7e-3 J/m, measured),
