@@ -158,7 +158,8 @@ RHEOLOGY_VARIANTS = {
 # "corrected_pressure" the pressure gradient renormalised by each particle's moment matrix
 # (numerics.pressure_gradient_operator; issue 11: it narrows the kernel-radius spread of the rate);
 # "symmetric_pressure" Eq. 5 with p_j + p_i (every pair repels by the sum of its pressures; the
-# variant METHOD.md section 3 names), with and without the corrected strain rate.
+# variant METHOD.md section 3 names), with and without the corrected strain rate; "single_radius"
+# the number density on re as every operator (the paper's; the silo's n is on 4 l0 since session 25).
 SHIFTING = {"numerics.particle_shifting": "fickian", "numerics.shifting_coefficient": 0.5}
 OPERATOR_VARIANTS = {
     "mps": {},
@@ -174,6 +175,7 @@ OPERATOR_VARIANTS = {
     "symmetric_pressure": {"numerics.pressure_gradient_operator": "symmetric"},
     "symmetric_corrected": {"numerics.pressure_gradient_operator": "symmetric",
                             "numerics.strain_rate_operator": "corrected"},
+    "single_radius": {"numerics.density_radius_over_l0": "same"},
 }
 
 

@@ -31,6 +31,16 @@ def test_a_larger_density_radius_sets_the_support():
     assert numerics.support_radius == numerics.re_density
 
 
+def test_same_follows_re_when_a_study_changes_it():
+    """A study that varies re_over_l0 (--study kernel_radius) moves an unset density radius with
+    it, and leaves a set one where the scene put it."""
+    same = scene_module.from_dict(BASE).with_numerics(re_over_l0=4.0).numerics
+    assert same.re_density == same.re == pytest.approx(4.0 * 0.002)
+    fixed = scene_module.from_dict(with_changes(("numerics", "density_radius_over_l0"), 4.0))
+    moved = fixed.with_numerics(re_over_l0=2.1).numerics
+    assert moved.re == pytest.approx(2.1 * 0.002) and moved.re_density == pytest.approx(4.0 * 0.002)
+
+
 @pytest.mark.parametrize("value, words", [
     (5.0, ["numerics.density_radius_over_l0", "[2, 4.5]"]),
     (1.5, ["numerics.density_radius_over_l0", "[2, 4.5]"]),

@@ -583,7 +583,11 @@ def test_an_operators_variant_changes_only_the_particle_operators():
     shifting "unshifted" turns off."""
     base = campaign._load_scene(campaign.study_cases(None)[0])
     (mps, unshifted, corrected, shifted, both, stress, stress_shifted, pressure, symmetric,
-     symmetric_corrected) = (campaign._load_scene(case) for case in campaign.study_cases("operators"))
+     symmetric_corrected, single_radius) = (campaign._load_scene(case) for case in campaign.study_cases("operators"))
+    # the silo's number density is on 4 l0; "single_radius" puts it back on re (the paper's)
+    assert base.numerics.density_radius_over_l0 == 4.0
+    assert single_radius.numerics.density_radius_over_l0 == base.numerics.re_over_l0
+    assert dataclasses.replace(single_radius.numerics, density_radius_over_l0=4.0) == base.numerics
     assert mps.numerics == base.numerics
     assert base.numerics.particle_shifting == "xu"
     assert dataclasses.replace(unshifted.numerics, particle_shifting="xu") == base.numerics
@@ -595,6 +599,13 @@ def test_an_operators_variant_changes_only_the_particle_operators():
     for variant in (unshifted, corrected, shifted, both, stress, stress_shifted, pressure, symmetric,
                     symmetric_corrected):
         assert variant.geometry == base.geometry and variant.material == base.material
+    # the orifice's automatic removal distance clears the larger kernel: re + 2 l0 on one radius
+    l0, orifice = base.numerics.l0, single_radius.geometry.orifice
+    assert base.geometry.orifice.removal_distance == pytest.approx(6.0 * l0)
+    assert orifice.removal_distance == pytest.approx(single_radius.numerics.re + 2.0 * l0)
+    removal = dataclasses.replace(orifice, removal_distance=base.geometry.orifice.removal_distance)
+    assert dataclasses.replace(single_radius.geometry, orifice=removal) == base.geometry
+    assert single_radius.material == base.material
     assert base.numerics.viscous_form == "laplacian"
     # the stress form has no drag term: its variants take the front/back friction as the split step
     scheme = base.numerics.front_back_friction
