@@ -100,7 +100,7 @@ WALL_ZONE_WIDTH = 0.015     # m beside each side wall: 7.5 grains, half the widt
 STALL_RATIO = 0.25          # the wall zones count as standing below this share of the channel's speed
 # m above the bed: one grain diameter (2 mm), between the reference grid's first two rows above
 # the bed; the 3 mm coarse-graining kernel reaches below the bed there, where both codes still
-# hold the falling grains (WC-MPS removes them re + 2 l0 below, the DEM 20 mm below)
+# hold the falling grains (WC-MPS removes them the larger radius + 2 l0 below, the DEM 20 mm below)
 ORIFICE_LEVEL = 0.002
 TIME_TOLERANCE = 1e-3       # s, how far a snapshot's time may be from the time asked for
 WCMPS_FIELDS = ("kind", "velocity")    # point fields of a WC-MPS snapshot the observables need

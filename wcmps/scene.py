@@ -53,7 +53,8 @@ ORIFICE_SCHEMA = {
     "open_time": Key("float", default=0.0, low=0.0, unit="s",
                      doc="the gap is closed by a plug of wall particles until this time"),
     "removal_distance": Key("float_or_word", default="auto", low=0.0, low_open=True, unit="m",
-                            doc="particles this far outside the wall are removed; auto = re + 2 l0"),
+                            doc="particles this far outside the wall are removed; "
+                                "auto = max(re, the density radius) + 2 l0"),
     "lattice_cut": Key("str", default="symmetric", choices=("symmetric", "width"),
                        doc="which whole lattice columns the gap removes: symmetric = those whose centres lie "
                            "inside it (centred on center, up to 2 l0 narrower than width); width = round(width / l0) "

@@ -101,3 +101,37 @@ def test_the_initial_lattice_reads_n0_below_the_surface_layer(re_over_l0, densit
     # about half a kernel, far below beta n0
     surface = p.position[fluid, 1] > top - 0.5 * L0
     assert np.all(p.number_density[fluid][surface] < c.beta * c.n0_density)
+
+
+def linearised_density_scatter(re_over_l0: float, jitter_sd: float) -> float:
+    """sd(n_i) / n0 on a lattice whose points move by independent displacements of standard
+    deviation ``jitter_sd`` (in l0) per coordinate, to first order: dn_i = sum_j W'(R_ij)
+    e_ij . (d_j - d_i), and sum_j W'(R_ij) e_ij = 0 on the lattice, so
+    Var(n_i) = jitter_sd^2 sum_j W'(R_ij)^2 (Eq. 4: W' = -3 (1 - r/re)^2 / re, lengths in l0)."""
+    k = np.arange(-5, 6)
+    r = np.hypot(*np.meshgrid(k, k)).ravel()
+    r = r[(r > 0) & (r < re_over_l0)]
+    slope = -3.0 * (1.0 - r / re_over_l0) ** 2 / re_over_l0
+    return jitter_sd * float(np.sqrt((slope ** 2).sum())) / lattice_constants(1.0, re_over_l0).n0
+
+
+@pytest.mark.parametrize("re_over_l0", [2.1, 3.1, 4.0])
+def test_the_number_density_scatter_of_a_jittered_lattice_is_the_linearised_one(re_over_l0):
+    """Why the radius of n matters: a displacement of 1 % of l0 scatters n / n0 by 1.18 % at
+    2.1 l0 and 0.29 % at 4.0 l0 (the formula above), against the silo's hydrostatic compression
+    of about 0.3 %. Measured on 60 x 60 points jittered uniformly by +-0.02 l0 (sd 0.0115 l0),
+    interior points only: the sample sd of ~2,300 correlated values is within 5 % of the
+    linearised one (the second-order terms are ~(jitter / l0) = 2 % of it)."""
+    from tests.helpers import lattice
+    from wcmps import neighbours, operators
+    amplitude = 0.02
+    points = lattice(60, 60, 1.0, jitter=amplitude, seed=3)
+    re = re_over_l0
+    nl = neighbours.build(points, re)
+    n = np.zeros(points.shape[0])
+    operators.number_density(points, np.zeros(points.shape[0], dtype=np.int8), nl.offsets, nl.neighbours, re, 0,
+                             points.shape[0], n)
+    inside = np.all((points > 5.0) & (points < 54.0), axis=1)
+    measured = float(n[inside].std()) / lattice_constants(1.0, re).n0
+    expected = linearised_density_scatter(re_over_l0, amplitude / np.sqrt(3.0))
+    assert measured == pytest.approx(expected, rel=0.05), (measured, expected)
