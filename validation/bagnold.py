@@ -45,9 +45,10 @@ PERIOD_COLUMNS = 12  # the fewest spacings that 3 (re + skin) = 10.2 l0 allows, 
 
 def period_columns(numerics: dict | None) -> int:
     """The period in spacings: PERIOD_COLUMNS, or more where a larger kernel radius needs it (the
-    scene check asks for a period of at least 3 (re + skin)); e.g. 13 at re = 4.0 l0."""
-    numerics = numerics or {}
-    reach = numerics.get("re_over_l0", 3.1) + numerics.get("neighbour_skin", 0.3)
+    scene check asks for a period of at least 3 (radius + skin), the radius the larger of re and
+    the number density's); e.g. 13 at re = 4.0 l0."""
+    numerics = {"re_over_l0": 3.1, **(numerics or {})}
+    reach = scene_module.support_over_l0(numerics) + numerics.get("neighbour_skin", 0.3)
     return max(PERIOD_COLUMNS, math.ceil(3.0 * reach - 1e-9))
 
 

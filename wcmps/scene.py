@@ -657,7 +657,8 @@ def _check_container(geometry: Geometry, numerics: Numerics) -> None:
 
 def _check_periodic(geometry: Geometry, numerics: Numerics) -> None:
     """A periodic scene has no side walls, and its period (the width) must hold three cells of
-    the neighbour search radius re + skin, so a pair is never found through both images."""
+    the neighbour search radius (the larger of re and the density radius, plus the skin), so a
+    pair is never found through both images."""
     sides = [side for side in ("left", "right") if side in geometry.walls]
     if sides:
         raise SceneError(f"geometry.periodic = true joins x = 0 to x = width, so geometry.walls cannot have "
@@ -665,7 +666,7 @@ def _check_periodic(geometry: Geometry, numerics: Numerics) -> None:
     search = numerics.support_radius + numerics.neighbour_skin * numerics.l0
     if geometry.width < 3.0 * search:
         raise SceneError(f"geometry.width = {geometry.width:g} m is too short a period: with geometry.periodic it "
-                         f"must be at least 3 (re + skin) = {3.0 * search:g} m")
+                         f"must be at least 3 (radius + skin) = {3.0 * search:g} m, radius = max(re, the density radius)")
 
 
 def support_over_l0(numerics: Mapping[str, Any]) -> float:

@@ -194,7 +194,7 @@ def test_with_overrides_changes_and_removes_tables():
 
 @pytest.mark.parametrize("geometry, words", [
     ({"walls": ["left", "bottom"]}, ["geometry.periodic", "geometry.walls", "left"]),
-    ({"walls": ["bottom"], "width": 0.018}, ["geometry.width = 0.018", "3 (re + skin) = 0.0204"]),
+    ({"walls": ["bottom"], "width": 0.018}, ["geometry.width = 0.018", "3 (radius + skin) = 0.0204"]),
     ({"walls": ["bottom"], "width": 0.0241}, ["geometry.width = 0.0241", "whole number"]),
 ])
 def test_periodic_scenes_are_refused_without_a_valid_period(geometry, words):
