@@ -106,6 +106,13 @@ def test_the_layer_is_wide_enough_for_the_kernel_radius(re_over_l0, columns):
     assert scene.geometry.width == pytest.approx(columns * 0.002)
 
 
+def test_a_larger_density_radius_widens_the_layer_as_a_larger_re_does():
+    assert bagnold.period_columns({"density_radius_over_l0": 4.0}) == 13
+    assert bagnold.period_columns({"re_over_l0": 2.1, "density_radius_over_l0": "same"}) == 12
+    scene = bagnold.layer_scene(25.0, 0.04, 0.002, 1.0, numerics={"density_radius_over_l0": 4.0})
+    assert scene.geometry.width == pytest.approx(13 * 0.002)
+
+
 def test_the_binned_profile_is_the_mean_speed_of_each_bin():
     """Particles at known heights and speeds: each l0-tall bin from the bed up holds their mean,
     and a bin without particles is NaN, not 0 (a 0 would read as a stuck row)."""
