@@ -119,7 +119,7 @@ def linearised_density_scatter(re_over_l0: float, jitter_sd: float) -> float:
 def test_the_number_density_scatter_of_a_jittered_lattice_is_the_linearised_one(re_over_l0):
     """Why the radius of n matters: a displacement of 1 % of l0 scatters n / n0 by 1.18 % at
     2.1 l0 and 0.29 % at 4.0 l0 (the formula above), against the silo's hydrostatic compression
-    of about 0.3 %. Measured on 60 x 60 points jittered uniformly by +-0.02 l0 (sd 0.0115 l0),
+    g H / c0^2 of 1.3 % at the bed. Measured on 60 x 60 points jittered uniformly by +-0.02 l0 (sd 0.0115 l0),
     interior points only: the sample sd of ~2,300 correlated values is within 5 % of the
     linearised one (the second-order terms are ~(jitter / l0) = 2 % of it)."""
     from tests.helpers import lattice
