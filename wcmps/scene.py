@@ -116,7 +116,7 @@ NUMERICS_SCHEMA = {
     "l0": Key("float", low=0.0, low_open=True, unit="m", doc="initial particle spacing"),
     "re_over_l0": Key("float", default=3.1, low=2.0, high=4.5, doc="kernel radius re in units of l0"),
     "density_radius_over_l0": Key("float_or_word", default="same", word="same", low=2.0, high=4.5,
-                                  doc="radius of the number density n_i (Eq. 3), hence of the pressure (Eq. 9) "
+                                  doc="radius of the number density n_i (Eq. 2), hence of the pressure (Eq. 9) "
                                       "and the free surface (Eq. 19), in units of l0; same = re_over_l0. The "
                                       "other operators keep re. A larger radius averages n over more "
                                       "neighbours (the silo's rate at re = 2.1 l0 is set by it: session 24)"),
@@ -361,7 +361,7 @@ class Numerics:
 
     @property
     def re_density(self) -> float:
-        """Radius in m of the number density (Eq. 3), numerics.density_radius_over_l0 l0."""
+        """Radius in m of the number density (Eq. 2), numerics.density_radius_over_l0 l0."""
         return (self.density_radius_over_l0 or self.re_over_l0) * self.l0
 
     @property

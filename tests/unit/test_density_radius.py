@@ -1,4 +1,4 @@
-"""numerics.density_radius_over_l0: the number density (Eq. 3), its n0 (Eq. 2), the pressure
+"""numerics.density_radius_over_l0: the number density n_i and its n0 (Eq. 2), the pressure
 (Eq. 9) and the free surface (Eq. 19) on a radius of their own, the other operators on re.
 
 Session 24 traced most of the silo's dependence on re / l0 to the number density's radius
