@@ -666,7 +666,8 @@ def _check_periodic(geometry: Geometry, numerics: Numerics) -> None:
     search = numerics.support_radius + numerics.neighbour_skin * numerics.l0
     if geometry.width < 3.0 * search:
         raise SceneError(f"geometry.width = {geometry.width:g} m is too short a period: with geometry.periodic it "
-                         f"must be at least 3 (radius + skin) = {3.0 * search:g} m, radius = max(re, the density radius)")
+                         f"must be at least 3 (radius + skin) = {3.0 * search:g} m, radius = max(re, the "
+                         f"density radius)")
 
 
 def support_over_l0(numerics: Mapping[str, Any]) -> float:

@@ -24,9 +24,9 @@ RHO, G, DEPTH, L0 = 1000.0, 9.81, 0.1, 0.005
 
 @pytest.fixture(scope="module", params=[(1.0, "explicit", "number_density"), (0.5, "explicit", "number_density"),
                                         (1.0, "implicit", "number_density"), (1.0, "implicit", "extrapolated"),
-                                        (1.0, "implicit", "number_density", "pressure_splitting = \"incremental_lagged\""),
                                         (1.0, "implicit", "number_density",
-                                         "density_radius_over_l0 = 4.0")],
+                                         "pressure_splitting = \"incremental_lagged\""),
+                                        (1.0, "implicit", "number_density", "density_radius_over_l0 = 4.0")],
                 ids=["alpha=1", "alpha=0.5", "implicit-viscosity", "extrapolated-wall-pressure",
                      "predictor-gradient-lagged", "density-radius-4"])
 def settled(request):

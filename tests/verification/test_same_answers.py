@@ -6,11 +6,11 @@ the default campaign case at l0 = 5 mm (the shipped silo, settle + 1 s, one thre
 4e07bc6 (tests/data/README.md). The current code runs the same case through the same campaign
 scoring, with the same model: the scene without the Xu shifting it gained in session 19
 (`--study operators` variant "unshifted") and with its number density on re (variant
-"single_radius"; on 4 l0 since session 25). Why these tolerances mean something here: at 5 mm the silo's rate is robust to
-round-off (two preconditioners, and 4e07bc6 against its removal-handling change 1cd6979, gave
-rates 0.3 % apart), whereas a change of scheme moves it by more (one viscous solve per 2 or 4
-steps: +10.8 % and +3.6 %). At the default 2 mm the round-off scatter alone is 1.7 % (four
-perturbed runs, session 15), which no 1 % test could resolve.
+"single_radius"; on 4 l0 since session 25). Why these tolerances mean something here: at 5 mm
+the silo's rate is robust to round-off (two preconditioners, and 4e07bc6 against its
+removal-handling change 1cd6979, gave rates 0.3 % apart), whereas a change of scheme moves it by
+more (one viscous solve per 2 or 4 steps: +10.8 % and +3.6 %). At the default 2 mm the round-off
+scatter alone is 1.7 % (four perturbed runs, session 15), which no 1 % test could resolve.
 """
 
 import dataclasses
