@@ -423,7 +423,8 @@ def _stats(metadata: dict) -> dict:
             "particles": particles.get("total"), "fluid_particles": particles.get("fluid"),
             "particle_steps_per_second": metadata.get("particle_steps_per_second_after_first"),
             "mean_neighbours": metadata.get("mean_neighbours_in_list"), "threads": metadata.get("threads"),
-            "l0_m": numerics.get("l0"), "re_over_l0": numerics.get("re_over_l0"), "cfl": numerics.get("cfl"),
+            "l0_m": numerics.get("l0"), "re_over_l0": numerics.get("re_over_l0"),
+            "density_radius_over_l0": numerics.get("density_radius_over_l0"), "cfl": numerics.get("cfl"),
             "orifice_width_m": particles.get("orifice_effective_width"),
             "viscosity_treatment": numerics.get("viscosity_treatment"),
             "time_reached_s": metadata.get("time_reached_s"),
@@ -1019,7 +1020,7 @@ def convergence(rows: list[dict], finest: int = 3) -> list[dict]:
     return table
 
 
-RADIUS_MATRIX_COLUMNS = ("case", "l0_m", "re_over_l0", "orifice_width_m", "mean_neighbours",
+RADIUS_MATRIX_COLUMNS = ("case", "l0_m", "re_over_l0", "density_radius_over_l0", "orifice_width_m", "mean_neighbours",
                          "steady_rate_kg_per_s_per_m", "steady_rate_standard_error_kg_per_s_per_m",
                          "nrmse_surface_mean", "wall_seconds")
 RADIUS_LINE_COLUMNS = ("along", "fixed", "values", "rates_kg_per_s_per_m", "spread", "order", "order_values")
@@ -1066,8 +1067,8 @@ def radius_matrix(rows: list[dict]) -> tuple[list[dict], list[dict]]:
     return cells, lines
 
 
-CASE_COLUMNS = ("case", "setting", "status", "message", "l0_m", "orifice_width_m", "re_over_l0", "cfl",
-                "viscosity_treatment",
+CASE_COLUMNS = ("case", "setting", "status", "message", "l0_m", "orifice_width_m", "re_over_l0",
+                "density_radius_over_l0", "cfl", "viscosity_treatment",
                 "end_time_s", "time_reached_s", "wall_seconds", "steps", "particles", "fluid_particles",
                 "particle_steps_per_second", "mean_neighbours", "threads", "steady_rate_kg_per_s_per_m",
                 "steady_rate_standard_error_kg_per_s_per_m", "run", "fill_mass_error", "warnings")
