@@ -10,7 +10,6 @@ import pytest
 
 from wcmps import geometry, solver
 from wcmps import scene as scene_module
-from wcmps.errors import SceneError
 from wcmps.kernel import lattice_constants
 from tests.helpers import tank_scene
 from tests.unit.test_scene import BASE, error_of, with_changes
