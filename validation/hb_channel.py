@@ -27,17 +27,14 @@ import time
 
 import numpy as np
 
-from validation.bagnold import period_columns
+from validation.bagnold import PERIOD_COLUMNS, period_columns  # the scene check's shortest period
 from wcmps import geometry, scene as scene_module, solver
 
 RHO, GX, H, TAU_Y, LENGTH = 1000.0, 10.0, 0.02, 50.0, 0.2
 
 
-PERIODIC_COLUMNS = 12  # the period in spacings: the fewest that 3 (re + skin) = 10.2 l0 allows, rounded up
-
-
 def channel_scene(n: float, m: float, K: float, l0: float, end_time: float, periodic: bool = False,
-                  columns: int = PERIODIC_COLUMNS):
+                  columns: int = PERIOD_COLUMNS):
     """The channel, open at both ends and LENGTH long, or (periodic) an infinite channel of
     period ``columns`` l0 (geometry.periodic): the flow the analytic profile is for, with no
     ends (8x fewer particles at l0 = 2 mm)."""
@@ -88,7 +85,7 @@ def measure(n: float = 1.0, m: float = 1000.0, K: float = 10.0, l0: float = 0.00
     relative to u_max (a periodic channel is invariant along x, so it is round-off there).
     ``numerics``: keys of [numerics] to change, e.g. {"viscous_substeps": 4}."""
     # a larger kernel (numerics.re_over_l0, density_radius_over_l0) needs a longer period
-    scene = channel_scene(n, m, K, l0, end_time, periodic, max(PERIODIC_COLUMNS, period_columns(numerics)))
+    scene = channel_scene(n, m, K, l0, end_time, periodic, period_columns(numerics))
     if numerics:
         scene = scene.with_numerics(**numerics)
     particles, _ = geometry.build(scene)

@@ -670,10 +670,15 @@ def _check_periodic(geometry: Geometry, numerics: Numerics) -> None:
                          f"density radius)")
 
 
+def density_over_l0(numerics: Mapping[str, Any]) -> float:
+    """density_radius_over_l0 of checked [numerics] values, "same" (or absent) read as re_over_l0."""
+    density = numerics.get("density_radius_over_l0", "same")
+    return float(numerics["re_over_l0"] if density == "same" else density)
+
+
 def support_over_l0(numerics: Mapping[str, Any]) -> float:
     """max(re_over_l0, density_radius_over_l0) of checked [numerics] values ("same" = re_over_l0)."""
-    density = numerics.get("density_radius_over_l0", "same")
-    return max(numerics["re_over_l0"], numerics["re_over_l0"] if density == "same" else density)
+    return max(numerics["re_over_l0"], density_over_l0(numerics))
 
 
 def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, ...]) -> Numerics:
@@ -691,9 +696,7 @@ def _numerics(values: dict[str, Any], geometry: Geometry, blocks: tuple[Block, .
                              "numerics.gravity = [0, 0]")
         fill_height = max(b.y[1] for b in blocks) - min(b.y[0] for b in blocks)
         sound_speed = values["sound_speed_factor"] * math.sqrt(2.0 * gravity * fill_height)
-    density_radius = values["density_radius_over_l0"]
-    values = dict(values, sound_speed=float(sound_speed),
-                  density_radius_over_l0=float(values["re_over_l0"] if density_radius == "same" else density_radius))
+    values = dict(values, sound_speed=float(sound_speed), density_radius_over_l0=density_over_l0(values))
     _check_front_back_drag(values)
     _check_viscous_substeps(values, geometry)
     return Numerics(**values)

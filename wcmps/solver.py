@@ -64,7 +64,6 @@ class Constants:
     front_back_coefficient: float  # 2 tan(delta) K / (rho0 T), m^2/kg; 0 = plain 2-D, no front/back friction
     re_density: float  # m, radius of the number density (numerics.density_radius_over_l0; re unless set)
     n0_density: float  # Eq. 2 at re_density: the n0 of Eqs. 9 and 19
-    support_radius: float  # m, max(re, re_density): the neighbour list's radius less its skin
     incremental_pressure: bool = False  # numerics.pressure_splitting = "incremental" or "incremental_lagged"
     lagged_pressure_gradient: bool = False  # numerics.pressure_splitting = "incremental_lagged"
     deviatoric_strain_rate: bool = False  # numerics.strain_rate_invariant = "deviatoric"
@@ -115,7 +114,6 @@ class Constants:
             wall_area_norm=1.0 / (num.l0 * boundaries.wall_coupling_sum(num.l0, num.re, rows)),
             front_back_coefficient=_front_back_coefficient(scene),
             re_density=num.re_density, n0_density=lattice_constants(num.l0, num.re_density, DIMENSION).n0,
-            support_radius=num.support_radius,
             incremental_pressure=num.pressure_splitting in ("incremental", "incremental_lagged"),
             lagged_pressure_gradient=num.pressure_splitting == "incremental_lagged",
             deviatoric_strain_rate=num.strain_rate_invariant == "deviatoric",
@@ -143,6 +141,11 @@ class Constants:
         """These constants with frictionless walls: coulomb walls slip freely and the front and back
         walls carry nothing (settling.wall_friction = "off", for the settling stage)."""
         return replace(self, frictionless_walls=True, front_back_coefficient=0.0)
+
+    @property
+    def support_radius(self) -> float:
+        """max(re, re_density), m: the neighbour list's radius less its skin."""
+        return max(self.re, self.re_density)
 
     @property
     def viscous_scale(self) -> float:
