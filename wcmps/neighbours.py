@@ -285,6 +285,57 @@ def without(nl: NeighbourList, keep: np.ndarray) -> NeighbourList:
 
 
 @njit(parallel=True, cache=True)
+def _count_within(position, offsets, neighbours, radius, period, counts):
+    """counts[i + 1] = the entries j of row i with |r_j - r_i| < radius."""
+    limit = radius * radius
+    for i in prange(offsets.shape[0] - 1):
+        count = 0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = pair_dx(position, i, j, period)
+            dy = position[j, 1] - position[i, 1]
+            if dx * dx + dy * dy < limit:
+                count += 1
+        counts[i + 1] = count
+
+
+@njit(parallel=True, cache=True)
+def _fill_within(position, offsets, neighbours, radius, period, kept_offsets, kept_neighbours):
+    limit = radius * radius
+    for i in prange(offsets.shape[0] - 1):
+        slot = kept_offsets[i]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = pair_dx(position, i, j, period)
+            dy = position[j, 1] - position[i, 1]
+            if dx * dx + dy * dy < limit:
+                kept_neighbours[slot] = j
+                slot += 1
+
+
+def within(nl: NeighbourList, radius: float, period: float = 0.0) -> NeighbourList:
+    """The sub-list of the pairs of ``nl`` closer than ``radius`` (m, at most nl.radius) at its
+    build positions (nl.reference_positions), each row in the order of nl's.
+
+    It is a Verlet list of radius ``radius`` with nl's skin: every particle stays within half the
+    skin of its reference position until nl is rebuilt, so a pair closer than radius - skin now
+    was closer than radius then. Why: with the number density on a larger radius than the
+    operators (numerics.density_radius_over_l0), the list searched for the larger one holds
+    1.6 times the pairs the operators on re use (56.5 against 34.9 entries per row at 4.0 and
+    3.1 l0), and each operator pass would test them all. Kept in nl's order, every sum an
+    operator takes over it adds the same terms in the same order as over nl (the pairs it drops
+    have W = 0 and are skipped there), so the results are bitwise those of nl."""
+    position = nl.reference_positions
+    n = nl.offsets.shape[0] - 1
+    counts = np.zeros(n + 1, dtype=np.int64)
+    _count_within(position, nl.offsets, nl.neighbours, radius, period, counts)
+    kept_offsets = np.cumsum(counts)
+    kept_neighbours = np.empty(kept_offsets[-1], dtype=nl.neighbours.dtype)
+    _fill_within(position, nl.offsets, nl.neighbours, radius, period, kept_offsets, kept_neighbours)
+    return NeighbourList(kept_offsets, kept_neighbours, radius, position)
+
+
+@njit(parallel=True, cache=True)
 def _count_nonzero(coefficient, offsets, start, stop, counts):
     for i in prange(start, stop):
         count = 0

@@ -184,7 +184,8 @@ class State:
     particles: Particles
     time: float = 0.0
     step: int = 0
-    neighbour_list: neighbours.NeighbourList | None = None
+    neighbour_list: neighbours.NeighbourList | None = None  # radius: the support (max of re, re_density) + skin
+    operator_list: neighbours.NeighbourList | None = None  # its pairs within re + skin (the same object if re is the support)
     neighbour_builds: int = 0
     neighbour_entries_built: int = 0  # list entries summed over builds (mean list length for run.json)
     neighbour_rows_built: int = 0  # particles summed over builds
@@ -279,27 +280,41 @@ def check_feasible(c: Constants, simulated_time: float) -> None:
 
 
 def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float | None = None) -> neighbours.NeighbourList:
-    """Rebuild the Verlet list (radius re + skin) unless every particle will still be within half
-    the skin of where it was at the last build when this step ends: its displacement so far plus
-    1.5 dt |u|max (the 0.5 covers the velocity change within one CFL-limited step). Two
-    particles then approach by less than the skin, so no pair closer than re is missing;
-    ``check_neighbour_list`` verifies this after the step."""
+    """Rebuild the Verlet list (radius: the support, max(re, re_density), + skin) unless every
+    particle will still be within half the skin of where it was at the last build when this step
+    ends: its displacement so far plus 1.5 dt |u|max (the 0.5 covers the velocity change within
+    one CFL-limited step). Two particles then approach by less than the skin, so no pair closer
+    than the support is missing; ``check_neighbour_list`` verifies this after the step. Returns
+    the list (for the number density and the shift, on re_density); ``state.operator_list`` is
+    the one the operators on re walk (``operator_pairs``)."""
     p = state.particles
     nl = state.neighbour_list
     if nl is not None and nl.offsets.shape[0] == p.count + 1:
         moved = state.displacement_since_build  # measured at the end of the last step
         speed = max_speed(p) if speed is None else speed
         if moved + 1.5 * dt_hint * speed < 0.5 * c.skin:
+            if state.operator_list is None:
+                state.operator_list = operator_pairs(nl, c)
             return nl
     if c.period > 0.0:
         wrap_periodic(p, c.period)
     nl = neighbours.build(p.position, c.support_radius + c.skin, c.period)
     state.neighbour_list = nl
+    state.operator_list = operator_pairs(nl, c)
     state.neighbour_builds += 1
     state.neighbour_entries_built += int(nl.offsets[-1])
     state.neighbour_rows_built += p.count
     state.displacement_since_build = 0.0
     return nl
+
+
+def operator_pairs(nl: neighbours.NeighbourList, c: Constants) -> neighbours.NeighbourList:
+    """The list the operators on re walk (``State.operator_list``): nl itself where re is the
+    support, else its pairs within re + skin (``neighbours.within``: the same sums, bitwise, with
+    the pairs beyond re never visited)."""
+    if c.re >= c.support_radius:
+        return nl
+    return neighbours.within(nl, c.re + c.skin, c.period)
 
 
 def wrap_periodic(p: Particles, period: float) -> None:
@@ -586,31 +601,33 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     if state.step == 0 or state.last_dt == 0.0:
         # First step: the viscosity (hence the viscous bound) is not known yet.
         nl = ensure_neighbours(state, c, c.cfl * c.l0 / c.c0)
-        stick = wall_stick(state, c, nl, is_fluid)
-        mech = update_viscosity(state, c, nl, with_strain_rate, is_fluid, stick)
+        ops = state.operator_list
+        stick = wall_stick(state, c, ops, is_fluid)
+        mech = update_viscosity(state, c, ops, with_strain_rate, is_fluid, stick)
         dt, bound = choose_dt(state, c, next_event)
     else:
         speed = max_speed(p)
         state.peak_speed = max(state.peak_speed, speed)
         dt, bound = choose_dt(state, c, next_event, speed)
         nl = ensure_neighbours(state, c, dt, speed)
+        ops = state.operator_list
         if solve_now:
-            stick = wall_stick(state, c, nl, is_fluid)
-            mech = update_viscosity(state, c, nl, with_strain_rate, is_fluid, stick)
+            stick = wall_stick(state, c, ops, is_fluid)
+            mech = update_viscosity(state, c, ops, with_strain_rate, is_fluid, stick)
             dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
     if c.dilatancy is not None:
         relax_packing(p, c, nl, mech, dt)
 
     force = np.zeros((p.count, 2))
     if not c.implicit_viscosity and c.stress_form:
-        force = stress_divergence.force(p.velocity, p.viscosity, stress_geometry(p, c, nl, is_fluid, stick), start)
+        force = stress_divergence.force(p.velocity, p.viscosity, stress_geometry(p, c, ops, is_fluid, stick), start)
     elif not c.implicit_viscosity:
         operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
-                                nl.offsets, nl.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,
+                                ops.offsets, ops.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,
                                 c.pair_viscosity == "arithmetic", force, c.period)
     old_gradient = None
     if c.alpha < 1.0 or c.incremental_pressure:
-        grad = predictor_pressure_gradient(state, c, nl)
+        grad = predictor_pressure_gradient(state, c, ops)
         # Incremental splitting: the viscous solve must see the forces that hold the material
         # (gravity against grad p^n), not the bare gravity kick dt g, which a very viscous
         # material would otherwise hand to the no-slip walls instead of to its pressure.
@@ -626,22 +643,22 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     acceleration = np.asarray(c.gravity) + force[start:] / c.rho0
     if c.implicit_viscosity and c.viscous_substeps > 1:
         if solve_now:
-            viscous_acceleration(state, c, nl, is_fluid, stick, acceleration, window, front_back)
+            viscous_acceleration(state, c, ops, is_fluid, stick, acceleration, window, front_back)
         state.steps_to_viscous_solve -= 1
         velocity += dt * (acceleration + state.viscous_acceleration[start:])
     else:
         velocity += dt * acceleration
         if c.implicit_viscosity:
-            velocity[:] = implicit_solve_warm(state, c, nl, is_fluid, stick, dt, front_back)[start:]
+            velocity[:] = implicit_solve_warm(state, c, ops, is_fluid, stick, dt, front_back)[start:]
     p.position[start:] += dt * velocity
 
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re_density, 0, stop, p.number_density,
                              c.period)
-    pressure_from_number_density(p, c, nl)
+    pressure_from_number_density(p, c, ops)
 
     if c.alpha > 0.0:
         grad = np.zeros((p.count, 2))
-        pressure_gradient(p, c, nl, grad)
+        pressure_gradient(p, c, ops, grad)
         state.pressure_gradient = grad if c.lagged_pressure_gradient else None
         if old_gradient is not None:
             grad = grad - old_gradient  # the predictor carried grad p^n already
@@ -649,8 +666,8 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         velocity += correction
         p.position[start:] += dt * correction
     if c.coulomb_walls and c.wall_friction_split and not c.frictionless_walls:
-        boundaries.coulomb_split_step(p.position, p.velocity, p.pressure, is_fluid, p.wall_frame, nl.offsets,
-                                      nl.neighbours, c.re, c.wall_area_norm, c.rho0, dt, start, stop, c.period)
+        boundaries.coulomb_split_step(p.position, p.velocity, p.pressure, is_fluid, p.wall_frame, ops.offsets,
+                                      ops.neighbours, c.re, c.wall_area_norm, c.rho0, dt, start, stop, c.period)
     if c.front_back_coefficient > 0 and not c.front_back_implicit:
         boundaries.front_back_friction(p.position, p.velocity, mech, c.front_back_coefficient, dt, start, stop)
     if c.shifting_coefficient > 0:
@@ -690,7 +707,7 @@ def open_orifice(state: State) -> None:
     p = state.particles
     if p.plug.any():
         state.particles = remove(p, p.plug)
-        state.neighbour_list = None
+        state.neighbour_list = state.operator_list = None
     state.orifice_open = True
 
 
@@ -721,11 +738,15 @@ def remove_outflow(state: State, c: Constants) -> int:
         keep = ~out
         # The list loses the removed rows rather than being rebuilt: at the silo's orifice this
         # happens about every other step.
-        nl = state.neighbour_list
+        nl, ops = state.neighbour_list, state.operator_list
         if nl is not None and nl.offsets.shape[0] == p.count + 1:
             state.neighbour_list = neighbours.without(nl, keep)
+            if ops is nl or ops is None or ops.offsets.shape[0] != p.count + 1:
+                state.operator_list = operator_pairs(state.neighbour_list, c)
+            else:
+                state.operator_list = neighbours.without(ops, keep)
         else:
-            state.neighbour_list = None
+            state.neighbour_list = state.operator_list = None
         # The solve's warm start is dropped on purpose (the next solve starts from its right-hand
         # side). Kept, it saved 1.5 of 21 CG iterations per silo step, but at the solve's 1e-6
         # tolerance the warm start's residual error carries from step to step, and the drained
@@ -802,7 +823,7 @@ def initialise(state: State, c: Constants) -> None:
     nl = ensure_neighbours(state, c, 0.0)
     operators.number_density(p.position, p.kind, nl.offsets, nl.neighbours, c.re_density, 0, p.count, p.number_density,
                              c.period)
-    pressure_from_number_density(p, c, nl)
+    pressure_from_number_density(p, c, state.operator_list)
     if c.orifice is not None and not p.plug.any():
         state.orifice_open = True  # built open: there is no plug to remove
 

@@ -1,0 +1,108 @@
+"""The operators on re walk a sub-list of the neighbour list (``State.operator_list``) when the
+number density's radius is the larger (numerics.density_radius_over_l0): its pairs within
+re + skin, in the list's order (``neighbours.within``). Dropping pairs the operators would skip
+(W = 0 beyond re) must change nothing, to the bit, for the whole step: the silo scene's model
+(Coulomb split-step walls, the front/back drag in the implicit solve, Xu's shift, mu(I)) with
+particles leaving through the orifice, so that the removals' update of both lists is covered."""
+
+import copy
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wcmps import neighbours, solver
+from wcmps import scene as scene_module
+from wcmps.kernel import pair_dx
+from tests.helpers import lattice
+
+SILO = Path(__file__).resolve().parents[2] / "validation" / "cases" / "silo" / "scene.toml"
+
+
+def brute_rows(position, nl, radius, period=0.0):
+    """Each row of nl filtered by distance in Python: what within() must return."""
+    rows = []
+    for i in range(position.shape[0]):
+        row = nl.neighbours[nl.offsets[i]:nl.offsets[i + 1]]
+        kept = [j for j in row
+                if pair_dx(position, i, j, period) ** 2 + (position[j, 1] - position[i, 1]) ** 2 < radius ** 2]
+        rows.append(kept)
+    return rows
+
+
+@pytest.mark.parametrize("period", [0.0, 0.05])
+def test_within_keeps_the_pairs_inside_the_radius_in_list_order(period):
+    l0 = 0.002
+    position = lattice(25, 12, l0, jitter=0.3)
+    if period:
+        position[:, 0] %= period
+    full = neighbours.build(position, 4.3 * l0, period)
+    sub = neighbours.within(full, 3.4 * l0, period)
+    expected = brute_rows(position, full, 3.4 * l0, period)
+    assert sub.radius == 3.4 * l0 and sub.reference_positions is full.reference_positions
+    assert [list(sub.neighbours[sub.offsets[i]:sub.offsets[i + 1]]) for i in range(position.shape[0])] == expected
+    assert 0 < sub.offsets[-1] < full.offsets[-1]
+    # the same pairs as a search at the smaller radius, as sets (a search may order them otherwise)
+    direct = neighbours.build(position, 3.4 * l0, period)
+    for i in range(position.shape[0]):
+        assert set(sub.neighbours[sub.offsets[i]:sub.offsets[i + 1]]) == \
+            set(direct.neighbours[direct.offsets[i]:direct.offsets[i + 1]])
+
+
+def small_silo(removal_distance: float = 0.005):
+    """The shipped silo scene at l0 = 5 mm, opened at once (no settling), with particles removed
+    5 mm below the bed so that some leave within the test's steps."""
+    raw = tomllib.loads(SILO.read_text())
+    raw["numerics"]["l0"] = 0.005
+    raw["geometry"]["orifice"]["removal_distance"] = removal_distance
+    raw.pop("settling")
+    return scene_module.from_dict(raw, "test silo")
+
+
+def run_steps(scene, steps, operator_pairs=None, monkeypatch=None):
+    from wcmps import geometry
+    c = solver.Constants.from_scene(scene)
+    if operator_pairs is not None:
+        monkeypatch.setattr(solver, "operator_pairs", operator_pairs)
+    particles, _ = geometry.build(scene)
+    state = solver.new_state(particles)
+    solver.initialise(state, c)
+    for _ in range(steps):
+        solver.step(state, c)
+        solver.remove_outflow(state, c)
+    return state, c
+
+
+def test_the_silo_step_is_bitwise_the_same_with_the_full_list(monkeypatch):
+    scene = small_silo()
+    filtered, c = run_steps(scene, 320)
+    assert c.re < c.support_radius  # the scene's two radii: the sub-list is in use
+    assert filtered.operator_list is not filtered.neighbour_list
+    assert filtered.removed_count > 0  # removals happened with both lists in use
+    assert filtered.neighbour_builds > 1
+    full, _ = run_steps(scene, 320, operator_pairs=lambda nl, c: nl, monkeypatch=monkeypatch)
+    assert full.operator_list is full.neighbour_list
+    assert full.removed_count == filtered.removed_count
+    assert np.array_equal(full.particles.position, filtered.particles.position)
+    assert np.array_equal(full.particles.velocity, filtered.particles.velocity)
+    assert np.array_equal(full.particles.pressure, filtered.particles.pressure)
+
+
+def test_the_operator_list_follows_removals_and_rebuilds():
+    """After removals (which renumber both lists) the operator list is still exactly the full
+    list's pairs within re + skin at the build positions."""
+    state, c = run_steps(small_silo(), 320)
+    nl, ops = state.neighbour_list, state.operator_list
+    assert ops.offsets.shape == nl.offsets.shape
+    again = neighbours.within(nl, c.re + c.skin, c.period)
+    assert np.array_equal(ops.offsets, again.offsets) and np.array_equal(ops.neighbours, again.neighbours)
+
+
+def test_one_radius_uses_the_list_itself():
+    raw = tomllib.loads(SILO.read_text())
+    raw["numerics"]["l0"] = 0.005
+    raw["numerics"].pop("density_radius_over_l0")
+    raw.pop("settling")
+    state, c = run_steps(scene_module.from_dict(raw, "test silo"), 3)
+    assert state.operator_list is state.neighbour_list
