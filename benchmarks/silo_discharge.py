@@ -1,7 +1,8 @@
 """Wall time of the silo discharge (validation/cases/silo/scene.toml) for a viscosity treatment.
 
 Prints JSON: treatment, simulated discharge time, settling time, steps, wall seconds, particles,
-particle-steps per second, mean neighbours in the list, the two radii (re and the number
+particle-steps per second, mean neighbours in the list and in the operators' sub-list (pairs
+within re + skin; the same list where re is the larger radius), the two radii (re and the number
 density's), implicit CG iterations, threads, cores, load average before the run.
 A full 1 s discharge takes long; --end-time runs a shorter one (the cost per step is what
 matters, and it is reported).
@@ -192,6 +193,7 @@ def main() -> None:
         "particles_at_start": meta["particles"]["total"],
         "particle_steps_per_second": meta["particle_steps_per_second_after_first"],
         "mean_neighbours_in_list": meta["mean_neighbours_in_list"],
+        "mean_neighbours_in_operator_list": meta.get("mean_neighbours_in_operator_list"),
         "numerics_radii_over_l0": {"re": scene.numerics.re_over_l0,
                                    "number_density": scene.numerics.density_radius_over_l0},
         "cores": os.cpu_count(),

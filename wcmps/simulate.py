@@ -507,6 +507,9 @@ def _metadata(scene, info, c, state, wall, status, message, end_time) -> dict:
         # last one may be gone at the end of a run
         "mean_neighbours_in_list": (state.neighbour_entries_built / state.neighbour_rows_built
                                     if state.neighbour_rows_built else None),
+        # the operators on re walk a sub-list when the number density's radius is the larger
+        "mean_neighbours_in_operator_list": (state.operator_entries_built / state.neighbour_rows_built
+                                             if state.neighbour_rows_built else None),
         "particles": asdict(info) | {"total": info.total},
         "particles_now": state.particles.count,
         "removed_through_orifice": state.removed_count,

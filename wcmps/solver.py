@@ -188,6 +188,7 @@ class State:
     operator_list: neighbours.NeighbourList | None = None  # its pairs within re + skin (the same object if re is the support)
     neighbour_builds: int = 0
     neighbour_entries_built: int = 0  # list entries summed over builds (mean list length for run.json)
+    operator_entries_built: int = 0  # the same for the operator list
     neighbour_rows_built: int = 0  # particles summed over builds
     last_dt: float = 0.0
     last_bound: str = ""
@@ -303,6 +304,7 @@ def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float |
     state.operator_list = operator_pairs(nl, c)
     state.neighbour_builds += 1
     state.neighbour_entries_built += int(nl.offsets[-1])
+    state.operator_entries_built += int(state.operator_list.offsets[-1])
     state.neighbour_rows_built += p.count
     state.displacement_since_build = 0.0
     return nl

@@ -90,6 +90,8 @@ def test_run_json_records_the_run(draining_run):
     # the list radius re + skin = 3.4 l0 holds at most pi 3.4^2 - 1 ~ 35 lattice neighbours in the
     # bulk; walls (ghost rows included) keep it near that, the free surface lowers it.
     assert 15.0 < meta["mean_neighbours_in_list"] < 36.5
+    # one radius: the operators walk the list itself
+    assert meta["mean_neighbours_in_operator_list"] == meta["mean_neighbours_in_list"]
     for key in ("wcmps_version", "wall_seconds", "lattice", "numerics", "threads"):
         assert key in meta
 
