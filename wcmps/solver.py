@@ -382,7 +382,16 @@ def pressure_gradient(p: Particles, c: Constants, nl: neighbours.NeighbourList, 
                                 c.symmetric_pressure_gradient)
 
 
-def predictor_pressure_gradient(state: State, c: Constants, nl: neighbours.NeighbourList) -> np.ndarray:
+def predictor_needs_gradient(state: State, c: Constants) -> bool:
+    """Whether this step's predictor evaluates grad p^n afresh (``predictor_pressure_gradient``)."""
+    if not (c.alpha < 1.0 or c.incremental_pressure):
+        return False
+    kept = state.pressure_gradient
+    return not (c.lagged_pressure_gradient and kept is not None and kept.shape[0] == state.particles.count)
+
+
+def predictor_pressure_gradient(state: State, c: Constants, nl: neighbours.NeighbourList,
+                                evaluated: np.ndarray | None = None) -> np.ndarray:
     """grad p^n for the predictor (Eq. 5, Pa/m, (N, 2)): evaluated now at r^n, or
     (numerics.pressure_splitting = "incremental_lagged") the last corrector's grad p^n, taken at
     that step's predicted positions r*, which differ from r^n by that corrector's dt u' and the
@@ -396,24 +405,42 @@ def predictor_pressure_gradient(state: State, c: Constants, nl: neighbours.Neigh
     recomputed one by 0.19 % of its rms (which is 23 rho0 g: the weakly compressible pressure's
     noise), a median 213 Pa/m = 2.3 % of rho0 g, and the 5 mm silo of test_same_answers.py then
     drains at 24.56 kg/s/m against 24.31 (+1.0 %, where round-off moves it by 0.3 %): at the edge
-    of issue 13's 1 % for the same answers."""
+    of issue 13's 1 % for the same answers.
+    ``evaluated``: grad p^n (N, 2) already taken at r^n this step (by ``update_viscosity``), returned
+    as it is."""
     p = state.particles
     kept = state.pressure_gradient
     if c.lagged_pressure_gradient and kept is not None and kept.shape[0] == p.count:
         return kept
+    if evaluated is not None:
+        return evaluated
     grad = np.zeros((p.count, 2))
     pressure_gradient(p, c, nl, grad)
     return grad
 
 
 def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, with_strain_rate: bool,
-                     is_fluid: np.ndarray, stick: np.ndarray) -> np.ndarray:
+                     is_fluid: np.ndarray, stick: np.ndarray, gradient: np.ndarray | None = None) -> np.ndarray:
     """Section 5 / step 1 of section 7: strain rate, mechanical pressure, effective viscosity.
     is_fluid: the step's fluid mask (N,), computed once per step; stick: the wall factors (N, 2).
     Returns p_mech (N,) Pa (Eq. 16; zeros when neither the rheology nor the front/back friction
-    needs it)."""
+    needs it). ``gradient`` (N, 2): where the step's predictor needs grad p^n and both the strain
+    rate and p_mech are needed, the three come from one pass over the pairs
+    (``operators.strain_rate_and_pressure_sums``) and grad p^n (Pa/m) goes there; returns p_mech
+    only otherwise (the caller then evaluates the gradient itself)."""
     p = state.particles
     start, stop = p.first_fluid, p.count
+    if gradient is not None and can_fuse_start_of_step(c, with_strain_rate):
+        mech = np.zeros(p.count)
+        operators.strain_rate_and_pressure_sums(p.position, p.velocity, p.pressure, is_fluid, p.wall_frame, stick,
+                                                c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.n0,
+                                                DIMENSION, start, stop, p.strain_tensor, p.strain_rate, mech,
+                                                gradient, c.period, c.corrected_strain_rate,
+                                                c.corrected_pressure_gradient, c.symmetric_pressure_gradient)
+        if c.deviatoric_strain_rate:
+            operators.deviatoric_magnitude(p.strain_tensor, start, stop, p.strain_rate)
+        c.viscosity(p.strain_rate[start:], mech[start:], p.viscosity[start:])
+        return mech
     if with_strain_rate or c.needs_strain_rate:
         operators.strain_rate(p.position, p.velocity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
                               nl.offsets, nl.neighbours, c.re, c.n0, DIMENSION, start, stop, p.strain_tensor,
@@ -425,6 +452,20 @@ def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, w
         operators.mech_pressure(p.position, p.pressure, nl.offsets, nl.neighbours, c.re, start, stop, mech, c.period)
     c.viscosity(p.strain_rate[start:], mech[start:], p.viscosity[start:])
     return mech
+
+
+def start_of_step_gradient(state: State, c: Constants, with_strain_rate: bool) -> np.ndarray | None:
+    """A buffer (N, 2) for grad p^n where ``update_viscosity`` will evaluate it with the strain
+    rate and p_mech in one pass (the predictor then uses it), else None."""
+    if predictor_needs_gradient(state, c) and can_fuse_start_of_step(c, with_strain_rate):
+        return np.zeros((state.particles.count, 2))
+    return None
+
+
+def can_fuse_start_of_step(c: Constants, with_strain_rate: bool) -> bool:
+    """Whether the strain rate, p_mech and grad p^n of a step's start can share one pass: all
+    three must be wanted (the silo's mu(I) with incremental splitting is the case)."""
+    return (with_strain_rate or c.needs_strain_rate) and (c.needs_mech_pressure or c.front_back_coefficient > 0)
 
 
 def relax_packing(p: Particles, c: Constants, nl: neighbours.NeighbourList, mech: np.ndarray, dt: float) -> None:
@@ -604,8 +645,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         # First step: the viscosity (hence the viscous bound) is not known yet.
         nl = ensure_neighbours(state, c, c.cfl * c.l0 / c.c0)
         ops = state.operator_list
+        start_gradient = start_of_step_gradient(state, c, with_strain_rate)
         stick = wall_stick(state, c, ops, is_fluid)
-        mech = update_viscosity(state, c, ops, with_strain_rate, is_fluid, stick)
+        mech = update_viscosity(state, c, ops, with_strain_rate, is_fluid, stick, start_gradient)
         dt, bound = choose_dt(state, c, next_event)
     else:
         speed = max_speed(p)
@@ -613,9 +655,10 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         dt, bound = choose_dt(state, c, next_event, speed)
         nl = ensure_neighbours(state, c, dt, speed)
         ops = state.operator_list
+        start_gradient = start_of_step_gradient(state, c, with_strain_rate) if solve_now else None
         if solve_now:
             stick = wall_stick(state, c, ops, is_fluid)
-            mech = update_viscosity(state, c, ops, with_strain_rate, is_fluid, stick)
+            mech = update_viscosity(state, c, ops, with_strain_rate, is_fluid, stick, start_gradient)
             dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
     if c.dilatancy is not None:
         relax_packing(p, c, nl, mech, dt)
@@ -629,7 +672,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
                                 c.pair_viscosity == "arithmetic", force, c.period)
     old_gradient = None
     if c.alpha < 1.0 or c.incremental_pressure:
-        grad = predictor_pressure_gradient(state, c, ops)
+        grad = predictor_pressure_gradient(state, c, ops, start_gradient)
         # Incremental splitting: the viscous solve must see the forces that hold the material
         # (gravity against grad p^n), not the bare gravity kick dt g, which a very viscous
         # material would otherwise hand to the no-slip walls instead of to its pressure.

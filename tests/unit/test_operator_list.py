@@ -1,9 +1,15 @@
-"""The operators on re walk a sub-list of the neighbour list (``State.operator_list``) when the
-number density's radius is the larger (numerics.density_radius_over_l0): its pairs within
-re + skin, in the list's order (``neighbours.within``). Dropping pairs the operators would skip
-(W = 0 beyond re) must change nothing, to the bit, for the whole step: the silo scene's model
-(Coulomb split-step walls, the front/back drag in the implicit solve, Xu's shift, mu(I)) with
-particles leaving through the orifice, so that the removals' update of both lists is covered."""
+"""Two ways the step saves pair passes (issue 13), each of which must change nothing, to the bit:
+
+- The operators on re walk a sub-list of the neighbour list (``State.operator_list``) when the
+  number density's radius is the larger (numerics.density_radius_over_l0): its pairs within
+  re + skin, in the list's order (``neighbours.within``), dropping pairs the operators would
+  skip (W = 0 beyond re).
+- The strain rate, p_mech and the predictor's grad p^n come from one pass
+  (``operators.strain_rate_and_pressure_sums``).
+
+Checked on the whole step of the silo scene's model (Coulomb split-step walls, the front/back
+drag in the implicit solve, Xu's shift, mu(I)) with particles leaving through the orifice, so
+that the removals' update of both lists is covered, and on the kernels for every operator form."""
 
 import copy
 import tomllib
@@ -12,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wcmps import neighbours, solver
+from wcmps import neighbours, operators, solver
 from wcmps import scene as scene_module
 from wcmps.kernel import pair_dx
 from tests.helpers import lattice
@@ -106,3 +112,40 @@ def test_one_radius_uses_the_list_itself():
     raw.pop("settling")
     state, c = run_steps(scene_module.from_dict(raw, "test silo"), 3)
     assert state.operator_list is state.neighbour_list
+
+
+def test_the_silo_step_is_bitwise_the_same_with_separate_passes(monkeypatch):
+    scene = small_silo()
+    fused, _ = run_steps(scene, 320)
+    monkeypatch.setattr(solver, "can_fuse_start_of_step", lambda c, with_strain_rate: False)
+    separate, _ = run_steps(scene, 320)
+    assert separate.removed_count == fused.removed_count > 0
+    assert np.array_equal(separate.particles.position, fused.particles.position)
+    assert np.array_equal(separate.particles.velocity, fused.particles.velocity)
+    assert np.array_equal(separate.particles.viscosity, fused.particles.viscosity)
+
+
+@pytest.mark.parametrize("corrected_strain", [False, True])
+@pytest.mark.parametrize("corrected_gradient, symmetric", [(False, False), (True, False), (False, True)])
+def test_the_fused_pass_is_the_three_kernels(corrected_strain, corrected_gradient, symmetric):
+    """On a flowing silo state with partly sticking walls (random Coulomb factors), for every
+    strain-rate and pressure-gradient form."""
+    state, c = run_steps(small_silo(), 60)
+    p, ops = state.particles, state.operator_list
+    is_fluid = p.kind == 0
+    stick = np.random.default_rng(3).uniform(0.0, 1.0, (p.count, 2))
+    start, n = p.first_fluid, p.count
+    args = (ops.offsets, ops.neighbours, c.re)
+    tensor, magnitude, mech, gradient = np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros((n, 2))
+    operators.strain_rate(p.position, p.velocity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max, *args, c.n0, 2,
+                          start, n, tensor, magnitude, c.period, corrected_strain)
+    operators.mech_pressure(p.position, p.pressure, *args, start, n, mech, c.period)
+    operators.pressure_gradient(p.position, p.pressure, *args, c.n0, 2, start, n, gradient, c.period,
+                                corrected_gradient, symmetric)
+    fused = np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros((n, 2))
+    operators.strain_rate_and_pressure_sums(p.position, p.velocity, p.pressure, is_fluid, p.wall_frame, stick,
+                                            c.no_slip_beta_max, *args, c.n0, 2, start, n, *fused, c.period,
+                                            corrected_strain, corrected_gradient, symmetric)
+    assert np.abs(magnitude[start:]).max() > 0 and np.abs(gradient[start:]).max() > 0
+    for separate, together in zip((tensor, magnitude, mech, gradient), fused):
+        assert np.array_equal(separate, together)
