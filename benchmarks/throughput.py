@@ -29,6 +29,9 @@ PHASES = {
     (operators, "pressure_gradient"): "pressure gradient (Eq. 5)",
     (operators, "number_density"): "number density (Eq. 2)",
     (operators, "strain_rate"): "strain rate (Eq. 15)",
+    # the explicit step's viscous term with the predictor's grad p^n, in one pass (the dam break's)
+    (operators, "viscous_force_and_pressure_gradient"): "viscous term + predictor's pressure gradient (one pass)",
+    (operators, "strain_rate_and_pressure_sums"): "strain rate + p_mech + predictor's pressure gradient (one pass)",
     (eos, "tait_pressure"): "equation of state (Eqs. 9, 19)",
     (eos, "ghost_pressure"): "ghost pressure",
 }

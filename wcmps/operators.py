@@ -423,7 +423,6 @@ def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, stick, be
     """
     scale = 4.0 * dimension / (laplacian_lambda * n0)
     for i in prange(start, stop):
-        mu_i = viscosity[i]
         fx = 0.0
         fy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
@@ -432,17 +431,76 @@ def viscous_force(position, velocity, viscosity, is_fluid, wall_frame, stick, be
             dy = position[j, 1] - position[i, 1]
             w = weight(math.sqrt(dx * dx + dy * dy), re)
             if w > 0.0:
-                if is_fluid[j]:
-                    pair = 0.5 * pair_mean_viscosity(mu_i, viscosity[j], arithmetic) * w
-                    fx += pair * (velocity[j, 0] - velocity[i, 0])
-                    fy += pair * (velocity[j, 1] - velocity[i, 1])
-                else:
-                    factor_x, factor_y = wall_factors(position, i, j, wall_frame, stick, beta_max)
-                    pair = 0.5 * mu_i * w
-                    fx -= pair * factor_x * velocity[i, 0]
-                    fy -= pair * factor_y * velocity[i, 1]
+                ax, ay = _viscous_pair(position, velocity, viscosity, is_fluid, wall_frame, stick, beta_max, i, j, w,
+                                       arithmetic)
+                fx += ax
+                fy += ay
         out[i, 0] = scale * fx
         out[i, 1] = scale * fy
+
+
+@njit(inline="always", cache=True)
+def _viscous_pair(position, velocity, viscosity, is_fluid, wall_frame, stick, beta_max, i, j, w, arithmetic):
+    """The pair term of Eq. 18 before its factor 4d/(lambda n0): mu_ij W_ij (u_j - u_i) / 2, with
+    mu_ij = mu_i and u_j - u_i = -(f_x u_i,x, f_y u_i,y) for a boundary neighbour j (see
+    ``viscous_force``). Pa s / m^2 * m/s."""
+    if is_fluid[j]:
+        pair = 0.5 * pair_mean_viscosity(viscosity[i], viscosity[j], arithmetic) * w
+        return pair * (velocity[j, 0] - velocity[i, 0]), pair * (velocity[j, 1] - velocity[i, 1])
+    factor_x, factor_y = wall_factors(position, i, j, wall_frame, stick, beta_max)
+    pair = 0.5 * viscosity[i] * w
+    return -(pair * factor_x * velocity[i, 0]), -(pair * factor_y * velocity[i, 1])
+
+
+@njit(parallel=True, cache=True)
+def viscous_force_and_pressure_gradient(position, velocity, viscosity, pressure, is_fluid, wall_frame, stick,
+                                        beta_max, offsets, neighbours, re, n0, laplacian_lambda, dimension, start,
+                                        stop, arithmetic, force, gradient, period=0.0, corrected=False,
+                                        symmetric=False):
+    """``viscous_force`` (Eqs. 17-18 into force (N, 2), N/m^3) and ``pressure_gradient`` (Eq. 5
+    into gradient (N, 2), Pa/m) in one pass over the pairs, bitwise the two kernels' results
+    (tests/unit/test_operator_list.py): the explicit step's viscous term and its predictor's
+    grad p^n read the same positions, list and radius (the dam break's step: below).
+    corrected, symmetric: the pressure gradient's forms, as ``pressure_gradient``."""
+    scale = 4.0 * dimension / (laplacian_lambda * n0)
+    for i in prange(start, stop):
+        fx = 0.0
+        fy = 0.0
+        lowest = pressure[i]
+        px = 0.0
+        py = 0.0
+        ex = 0.0
+        ey = 0.0
+        mxx = 0.0
+        mxy = 0.0
+        myy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = neighbours[k]
+            dx = pair_dx(position, i, j, period)
+            dy = position[j, 1] - position[i, 1]
+            r2 = dx * dx + dy * dy
+            w = weight(math.sqrt(r2), re)
+            if w > 0.0:
+                ax, ay = _viscous_pair(position, velocity, viscosity, is_fluid, wall_frame, stick, beta_max, i, j, w,
+                                       arithmetic)
+                fx += ax
+                fy += ay
+                f = w / r2
+                pj = pressure[j]
+                if pj < lowest:
+                    lowest = pj
+                px += pj * f * dx
+                py += pj * f * dy
+                ex += f * dx
+                ey += f * dy
+                if corrected:
+                    mxx += dx * dx * f
+                    mxy += dx * dy * f
+                    myy += dy * dy * f
+        force[i, 0] = scale * fx
+        force[i, 1] = scale * fy
+        _write_gradient(gradient, i, pressure[i], lowest, px, py, ex, ey, mxx, mxy, myy, n0, dimension, corrected,
+                        symmetric)
 
 
 @njit(parallel=True, cache=True)

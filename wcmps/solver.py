@@ -462,6 +462,12 @@ def start_of_step_gradient(state: State, c: Constants, with_strain_rate: bool) -
     return None
 
 
+def can_fuse_viscous_force(state: State, c: Constants) -> bool:
+    """Whether an explicit step takes Eq. 18's viscous term and the predictor's grad p^n in one
+    pass (``operators.viscous_force_and_pressure_gradient``): whenever the predictor needs it."""
+    return predictor_needs_gradient(state, c)
+
+
 def can_fuse_start_of_step(c: Constants, with_strain_rate: bool) -> bool:
     """Whether the strain rate, p_mech and grad p^n of a step's start can share one pass: all
     three must be wanted (the silo's mu(I) with incremental splitting is the case)."""
@@ -666,6 +672,14 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     force = np.zeros((p.count, 2))
     if not c.implicit_viscosity and c.stress_form:
         force = stress_divergence.force(p.velocity, p.viscosity, stress_geometry(p, c, ops, is_fluid, stick), start)
+    elif not c.implicit_viscosity and start_gradient is None and can_fuse_viscous_force(state, c):
+        # the explicit viscous term and the predictor's grad p^n in one pass (the same r^n and list)
+        start_gradient = np.zeros((p.count, 2))
+        operators.viscous_force_and_pressure_gradient(
+            p.position, p.velocity, p.viscosity, p.pressure, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
+            ops.offsets, ops.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,
+            c.pair_viscosity == "arithmetic", force, start_gradient, c.period, c.corrected_pressure_gradient,
+            c.symmetric_pressure_gradient)
     elif not c.implicit_viscosity:
         operators.viscous_force(p.position, p.velocity, p.viscosity, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
                                 ops.offsets, ops.neighbours, c.re, c.n0, c.laplacian_lambda, DIMENSION, start, stop,

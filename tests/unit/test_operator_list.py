@@ -149,3 +149,51 @@ def test_the_fused_pass_is_the_three_kernels(corrected_strain, corrected_gradien
     assert np.abs(magnitude[start:]).max() > 0 and np.abs(gradient[start:]).max() > 0
     for separate, together in zip((tensor, magnitude, mech, gradient), fused):
         assert np.array_equal(separate, together)
+
+
+def dam_break(l0_factor: float = 4.0):
+    """The dam-break case (explicit Newtonian viscosity, one radius) at a coarser spacing."""
+    from validation.dam_break import SCENE_FILE
+    raw = tomllib.loads(SCENE_FILE.read_text())
+    raw["numerics"]["l0"] *= l0_factor
+    return scene_module.from_dict(raw, "test dam break")
+
+
+def test_the_explicit_step_is_bitwise_the_same_with_separate_passes(monkeypatch):
+    scene = dam_break()
+    c = solver.Constants.from_scene(scene)
+    assert not c.implicit_viscosity and c.incremental_pressure  # the predictor takes grad p^n: the fused path
+    fused, _ = run_steps(scene, 200)
+    monkeypatch.setattr(solver, "can_fuse_viscous_force", lambda state, c: False)
+    separate, _ = run_steps(scene, 200)
+    moved = np.abs(fused.particles.velocity).max()
+    assert moved > 0.05  # the column has started to collapse
+    assert np.array_equal(separate.particles.position, fused.particles.position)
+    assert np.array_equal(separate.particles.velocity, fused.particles.velocity)
+
+
+@pytest.mark.parametrize("corrected, symmetric", [(False, False), (True, False), (False, True)])
+def test_the_fused_viscous_pass_is_the_two_kernels(corrected, symmetric):
+    """On a collapsing dam-break state with no-slip walls, and on the silo's Coulomb walls with
+    random factors, for every pressure-gradient form and both pair viscosities."""
+    for scene, steps in ((dam_break(), 150), (small_silo(), 60)):
+        state, c = run_steps(scene, steps)
+        p, ops = state.particles, state.operator_list
+        is_fluid = p.kind == 0
+        stick = np.random.default_rng(5).uniform(0.0, 1.0, (p.count, 2))
+        viscosity = np.random.default_rng(6).uniform(0.1, 10.0, p.count)  # unequal: the pair mean matters
+        start, n = p.first_fluid, p.count
+        for arithmetic in (False, True):
+            force, gradient = np.zeros((n, 2)), np.zeros((n, 2))
+            operators.viscous_force(p.position, p.velocity, viscosity, is_fluid, p.wall_frame, stick,
+                                    c.no_slip_beta_max, ops.offsets, ops.neighbours, c.re, c.n0, c.laplacian_lambda,
+                                    2, start, n, arithmetic, force, c.period)
+            operators.pressure_gradient(p.position, p.pressure, ops.offsets, ops.neighbours, c.re, c.n0, 2, start, n,
+                                        gradient, c.period, corrected, symmetric)
+            fused_force, fused_gradient = np.zeros((n, 2)), np.zeros((n, 2))
+            operators.viscous_force_and_pressure_gradient(
+                p.position, p.velocity, viscosity, p.pressure, is_fluid, p.wall_frame, stick, c.no_slip_beta_max,
+                ops.offsets, ops.neighbours, c.re, c.n0, c.laplacian_lambda, 2, start, n, arithmetic, fused_force,
+                fused_gradient, c.period, corrected, symmetric)
+            assert np.abs(force[start:]).max() > 0 and np.abs(gradient[start:]).max() > 0
+            assert np.array_equal(force, fused_force) and np.array_equal(gradient, fused_gradient)
