@@ -83,6 +83,21 @@ def gradient(position, phi, offsets, neighbours, re, n0, dimension, start, stop,
 MOMENT_DETERMINANT_FLOOR = 0.01
 
 
+@njit(inline="always", cache=True)
+def _pressure_pair(p_j, f, dx, dy, lowest, px, py, ex, ey):
+    """Eq. 5's sums with neighbour j's pressure p_j (Pa) added, f = W_ij / r_ij^2 (1/m^2): the lowest
+    pressure, sum_j p_j e_ij and sum_j e_ij, e_ij = r_ij W_ij / r_ij^2 (``pressure_gradient``)."""
+    if p_j < lowest:
+        lowest = p_j
+    return lowest, px + p_j * f * dx, py + p_j * f * dy, ex + f * dx, ey + f * dy
+
+
+@njit(inline="always", cache=True)
+def _moment_pair(dx, dy, f, mxx, mxy, myy):
+    """The moment matrix M = sum_j r_ij r_ij^T W_ij / r_ij^2 with the pair (dx, dy) added (m, f in 1/m^2)."""
+    return mxx + dx * dx * f, mxy + dx * dy * f, myy + dy * dy * f
+
+
 @njit(parallel=True, cache=True)
 def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension, start, stop, out, period=0.0,
                       corrected=False, symmetric=False):
@@ -139,17 +154,9 @@ def pressure_gradient(position, pressure, offsets, neighbours, re, n0, dimension
             w = weight(math.sqrt(r2), re)
             if w > 0.0:
                 f = w / r2
-                pj = pressure[j]
-                if pj < lowest:
-                    lowest = pj
-                px += pj * f * dx
-                py += pj * f * dy
-                ex += f * dx
-                ey += f * dy
+                lowest, px, py, ex, ey = _pressure_pair(pressure[j], f, dx, dy, lowest, px, py, ex, ey)
                 if corrected:
-                    mxx += dx * dx * f
-                    mxy += dx * dy * f
-                    myy += dy * dy * f
+                    mxx, mxy, myy = _moment_pair(dx, dy, f, mxx, mxy, myy)
         _write_gradient(out, i, pressure[i], lowest, px, py, ex, ey, mxx, mxy, myy, n0, dimension, corrected,
                         symmetric)
 
@@ -241,9 +248,7 @@ def strain_rate(position, velocity, is_fluid, wall_frame, stick, beta_max, offse
                 if corrected:  # the full gradient and the moment matrix, only where they are used
                     gxy += du * dy * f
                     gyx += dv * dx * f
-                    mxx += dx * dx * f
-                    mxy += dx * dy * f
-                    myy += dy * dy * f
+                    mxx, mxy, myy = _moment_pair(dx, dy, f, mxx, mxy, myy)
                 else:
                     shear += (du * dy + dv * dx) * f
         _write_strain(tensor, magnitude, i, gxx, gyy, gxy, gyx, shear, mxx, mxy, myy, n0, dimension, corrected)
@@ -330,17 +335,9 @@ def strain_rate_and_pressure_sums(position, velocity, pressure, is_fluid, wall_f
                 else:
                     shear += (du * dy + dv * dx) * f
                 if with_moments:
-                    mxx += dx * dx * f
-                    mxy += dx * dy * f
-                    myy += dy * dy * f
-                pj = pressure[j]
-                if pj < lowest:
-                    lowest = pj
-                px += pj * f * dx
-                py += pj * f * dy
-                ex += f * dx
-                ey += f * dy
-                weighted += pj * w
+                    mxx, mxy, myy = _moment_pair(dx, dy, f, mxx, mxy, myy)
+                lowest, px, py, ex, ey = _pressure_pair(pressure[j], f, dx, dy, lowest, px, py, ex, ey)
+                weighted += pressure[j] * w
                 total += w
         _write_strain(tensor, magnitude, i, gxx, gyy, gxy, gyx, shear, mxx, mxy, myy, n0, dimension,
                       corrected_strain)
@@ -486,17 +483,9 @@ def viscous_force_and_pressure_gradient(position, velocity, viscosity, pressure,
                 fx += ax
                 fy += ay
                 f = w / r2
-                pj = pressure[j]
-                if pj < lowest:
-                    lowest = pj
-                px += pj * f * dx
-                py += pj * f * dy
-                ex += f * dx
-                ey += f * dy
+                lowest, px, py, ex, ey = _pressure_pair(pressure[j], f, dx, dy, lowest, px, py, ex, ey)
                 if corrected:
-                    mxx += dx * dx * f
-                    mxy += dx * dy * f
-                    myy += dy * dy * f
+                    mxx, mxy, myy = _moment_pair(dx, dy, f, mxx, mxy, myy)
         force[i, 0] = scale * fx
         force[i, 1] = scale * fy
         _write_gradient(gradient, i, pressure[i], lowest, px, py, ex, ey, mxx, mxy, myy, n0, dimension, corrected,
