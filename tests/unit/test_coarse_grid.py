@@ -103,6 +103,30 @@ def test_banded_cholesky_refuses_an_indefinite_matrix():
     band = np.array([[1.0, 0.0], [1.0, 2.0], [3.0, 1.0]])  # A = [[1, 2, 0], [2, 1, 1], [0, 1, 3]]: 1 - 4 < 0
     with pytest.raises(ValueError, match="positive definite"):
         coarse_grid.banded_cholesky(band)
+    # and so does the factorisation of both components on their threads, whichever is indefinite
+    spd = np.array([[2.0, 0.0], [1.0, 2.0], [1.0, 2.0]])
+    for pair in (np.stack([spd, band]), np.stack([band, spd])):
+        with pytest.raises(ValueError, match="positive definite"):
+            coarse_grid._factorise_components(pair.copy())
+
+
+def test_both_components_factorise_as_one_after_the_other():
+    rng = np.random.default_rng(4)
+    n, width = 40, 5
+    bands = []
+    for _ in range(2):
+        dense = np.zeros((n, n))
+        for d in range(1, width + 1):
+            values = rng.uniform(-1.0, 0.0, n - d)
+            dense += np.diag(values, -d) + np.diag(values, d)
+        dense += np.diag(np.abs(dense).sum(axis=1) + 1.0)  # diagonally dominant: SPD
+        bands.append(np.array([[dense[i, i - d] if i >= d else 0.0 for d in range(width + 1)] for i in range(n)]))
+    together = np.stack(bands)
+    coarse_grid._factorise_components(together)
+    for component, band in enumerate(bands):
+        alone = band.copy()
+        coarse_grid.banded_cholesky(alone)
+        assert np.array_equal(together[component], alone)
 
 
 @pytest.mark.parametrize("condition", ["no_slip", "free_slip", "coulomb"])
