@@ -457,7 +457,8 @@ def viscous_force_and_pressure_gradient(position, velocity, viscosity, pressure,
     """``viscous_force`` (Eqs. 17-18 into force (N, 2), N/m^3) and ``pressure_gradient`` (Eq. 5
     into gradient (N, 2), Pa/m) in one pass over the pairs, bitwise the two kernels' results
     (tests/unit/test_operator_list.py): the explicit step's viscous term and its predictor's
-    grad p^n read the same positions, list and radius (the dam break's step: below).
+    grad p^n read the same positions, list and radius (the dam break's step: 1.14-1.17x,
+    benchmarks/measured/session26_2026-12-24.md, section 4).
     corrected, symmetric: the pressure gradient's forms, as ``pressure_gradient``."""
     scale = 4.0 * dimension / (laplacian_lambda * n0)
     for i in prange(start, stop):
