@@ -124,30 +124,41 @@ def _candidate_counts(position, origin_x, origin_y, cell_x, cell_y, cells_x, cel
 
 @njit(parallel=True, cache=True)
 def _scan_sorted(position, sorted_x, sorted_y, radius, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y,
-                 cell_start, order, slots, buffer, found):
+                 cell_start, order, slots, buffer, found, inner_radius, inner_buffer, inner_found):
     """The neighbours of each particle i into buffer[slots[i]:], their number into found[i] (no
     period). The cells of one row of the 3 x 3 block are consecutive in the cell-sorted
     coordinates sorted_x, sorted_y (cells numbered row by row, ``_bucket``), so each row is one
-    contiguous run of candidates, read in the order ``_scan`` visits them: the same list."""
+    contiguous run of candidates, read in the order ``_scan`` visits them: the same list.
+    inner_radius > 0: those closer than it also into inner_buffer[slots[i]:], their number into
+    inner_found[i] (the sub-list of ``within``, from the same distances)."""
     n = position.shape[0]
     radius2 = radius * radius
+    inner2 = inner_radius * inner_radius
+    with_inner = inner_radius > 0.0
     for i in prange(n):
         xi = position[i, 0]
         yi = position[i, 1]
         cx = _cell_x(xi, origin_x, cell_x, cells_x, 0.0)
         cy = min(max(int((yi - origin_y) / cell_y), 0), cells_y - 1)
         write = slots[i]
+        inner_write = slots[i]
         for gy in range(max(cy - 1, 0), min(cy + 2, cells_y)):
             row = gy * cells_x
             for k in range(cell_start[row + max(cx - 1, 0)], cell_start[row + min(cx + 1, cells_x - 1) + 1]):
                 dx = sorted_x[k] - xi
                 dy = sorted_y[k] - yi
-                if dx * dx + dy * dy < radius2:
+                r2 = dx * dx + dy * dy
+                if r2 < radius2:
                     j = order[k]
                     if j != i:
                         buffer[write] = j
                         write += 1
+                        if with_inner and r2 < inner2:
+                            inner_buffer[inner_write] = j
+                            inner_write += 1
         found[i + 1] = write - slots[i]
+        if with_inner:
+            inner_found[i + 1] = inner_write - slots[i]
 
 
 @njit(parallel=True, cache=True)
@@ -162,9 +173,24 @@ def build(position: np.ndarray, radius: float, period: float = 0.0) -> Neighbour
     """All pairs closer than ``radius`` (m) among ``position`` (N, 2); with ``period`` > 0 (m) the
     domain is periodic in x and pairs are found across the seam (at least three cells of the
     radius must fit in the period, so that no pair is listed twice)."""
+    return _build_lists(position, radius, period, 0.0)[0]
+
+
+def build_with_sub_list(position: np.ndarray, radius: float, inner_radius: float,
+                        period: float = 0.0) -> tuple[NeighbourList, NeighbourList]:
+    """``build`` and ``within(list, inner_radius)`` of it (0 < inner_radius <= radius, m): the same
+    two lists, both from the build's one distance pass where there is no period (the sub-list's
+    own count and fill cost 0.75 ms per step of the 2 mm silo on two threads, with a rebuild
+    every 3.3 steps)."""
+    return _build_lists(position, radius, period, inner_radius)
+
+
+def _build_lists(position, radius, period, inner_radius) -> tuple[NeighbourList, NeighbourList | None]:
+    """``build``'s list and, for inner_radius > 0, its sub-list within inner_radius (else None)."""
     n = position.shape[0]
     if n == 0:
-        return NeighbourList(np.zeros(1, np.int64), np.zeros(0, np.int32), radius, position.copy())
+        empty = NeighbourList(np.zeros(1, np.int64), np.zeros(0, np.int32), radius, position.copy())
+        return empty, (within(empty, inner_radius, period) if inner_radius > 0.0 else None)
     low = position.min(axis=0)
     high = position.max(axis=0)
     cell_y = radius * (1.0 + 1e-9)
@@ -182,7 +208,8 @@ def build(position: np.ndarray, radius: float, period: float = 0.0) -> Neighbour
                           f"{high[0] - low[0]:.3g} x {high[1] - low[1]:.3g} m")
     cell_start, order = _bucket(position, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, period)
     if period == 0.0:
-        return _build_sorted(position, radius, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, cell_start, order)
+        return _build_sorted(position, radius, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, cell_start,
+                             order, inner_radius)
     offsets = np.zeros(n + 1, dtype=np.int64)
     dummy = np.zeros(0, dtype=np.int32)
     _scan(position, radius, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, cell_start, order,
@@ -191,40 +218,53 @@ def build(position: np.ndarray, radius: float, period: float = 0.0) -> Neighbour
     neighbours = np.empty(offsets[-1], dtype=np.int32)
     _scan(position, radius, origin_x, low[1], cell_x, cell_y, cells_x, cells_y, cell_start, order,
           offsets, neighbours, False, period)
-    return NeighbourList(offsets, neighbours, radius, position.copy())
+    full = NeighbourList(offsets, neighbours, radius, position.copy())
+    return full, (within(full, inner_radius, period) if inner_radius > 0.0 else None)
 
 
-_SCRATCH = [np.empty(0, dtype=np.int32)]
+_SCRATCH = [np.empty(0, dtype=np.int32), np.empty(0, dtype=np.int32)]
 
 
-def _scratch(size: int) -> np.ndarray:
+def _scratch(size: int, which: int = 0) -> np.ndarray:
     """An int32 work array of at least ``size`` entries, kept from one build to the next: the
     candidate buffer is a few MB, and a fresh one costs its page faults at every rebuild (a
-    third of a rebuild's time at 2 mm). Builds run one at a time (the solver's Python level)."""
-    if _SCRATCH[0].size < size:
-        _SCRATCH[0] = np.empty(int(size * 1.25) + 1024, dtype=np.int32)
-    return _SCRATCH[0]
+    third of a rebuild's time at 2 mm). Builds run one at a time (the solver's Python level).
+    which: 0 the list's buffer, 1 the sub-list's (``build_with_sub_list``)."""
+    if _SCRATCH[which].size < size:
+        _SCRATCH[which] = np.empty(int(size * 1.25) + 1024, dtype=np.int32)
+    return _SCRATCH[which]
 
 
 def _build_sorted(position, radius, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y, cell_start,
-                  order) -> NeighbourList:
+                  order, inner_radius=0.0) -> tuple[NeighbourList, NeighbourList | None]:
     """``build`` without a period: one distance pass over contiguous candidate runs into a buffer
     sized by the candidate counts, then the rows copied together (the list ``_scan`` gives, in
-    its order, with one distance pass instead of two)."""
+    its order, with one distance pass instead of two). inner_radius > 0: also the sub-list of
+    the pairs closer than it, from the same pass (else None)."""
     n = position.shape[0]
     candidates = np.zeros(n + 1, dtype=np.int64)
     _candidate_counts(position, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y, cell_start, candidates)
     slots = np.cumsum(candidates)
     buffer = _scratch(int(slots[-1]))
+    with_inner = inner_radius > 0.0
+    inner_buffer = _scratch(int(slots[-1]), 1) if with_inner else buffer[:0]
     sorted_x = np.ascontiguousarray(position[order, 0])
     sorted_y = np.ascontiguousarray(position[order, 1])
     found = np.zeros(n + 1, dtype=np.int64)
+    inner_found = np.zeros(n + 1 if with_inner else 1, dtype=np.int64)
     _scan_sorted(position, sorted_x, sorted_y, radius, origin_x, origin_y, cell_x, cell_y, cells_x, cells_y,
-                 cell_start, order, slots, buffer, found)
+                 cell_start, order, slots, buffer, found, inner_radius, inner_buffer, inner_found)
+    reference = position.copy()
     offsets = np.cumsum(found)
     neighbours = np.empty(offsets[-1], dtype=np.int32)
     _gather_rows(slots, buffer, offsets, neighbours)
-    return NeighbourList(offsets, neighbours, radius, position.copy())
+    full = NeighbourList(offsets, neighbours, radius, reference)
+    if not with_inner:
+        return full, None
+    inner_offsets = np.cumsum(inner_found)
+    inner_neighbours = np.empty(inner_offsets[-1], dtype=np.int32)
+    _gather_rows(slots, inner_buffer, inner_offsets, inner_neighbours)
+    return full, NeighbourList(inner_offsets, inner_neighbours, inner_radius, reference)
 
 
 @njit(parallel=True, cache=True)

@@ -299,9 +299,12 @@ def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float |
             return nl
     if c.period > 0.0:
         wrap_periodic(p, c.period)
-    nl = neighbours.build(p.position, c.support_radius + c.skin, c.period)
+    if has_operator_sub_list(c):  # the operators' sub-list (operator_pairs) from the same search
+        nl, state.operator_list = neighbours.build_with_sub_list(p.position, c.support_radius + c.skin,
+                                                                 c.re + c.skin, c.period)
+    else:
+        nl = state.operator_list = neighbours.build(p.position, c.support_radius + c.skin, c.period)
     state.neighbour_list = nl
-    state.operator_list = operator_pairs(nl, c)
     state.neighbour_builds += 1
     state.neighbour_entries_built += int(nl.offsets[-1])
     state.operator_entries_built += int(state.operator_list.offsets[-1])
@@ -314,9 +317,15 @@ def operator_pairs(nl: neighbours.NeighbourList, c: Constants) -> neighbours.Nei
     """The list the operators on re walk (``State.operator_list``): nl itself where re is the
     support, else its pairs within re + skin (``neighbours.within``: the same sums, bitwise, with
     the pairs beyond re never visited)."""
-    if c.re >= c.support_radius:
+    if not has_operator_sub_list(c):
         return nl
     return neighbours.within(nl, c.re + c.skin, c.period)
+
+
+def has_operator_sub_list(c: Constants) -> bool:
+    """Whether the operators on re walk a sub-list of the neighbour list: where the number
+    density's radius is the larger (numerics.density_radius_over_l0)."""
+    return c.re < c.support_radius
 
 
 def wrap_periodic(p: Particles, period: float) -> None:

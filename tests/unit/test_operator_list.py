@@ -11,7 +11,6 @@ Checked on the whole step of the silo scene's model (Coulomb split-step walls, t
 drag in the implicit solve, Xu's shift, mu(I)) with particles leaving through the orifice, so
 that the removals' update of both lists is covered, and on the kernels for every operator form."""
 
-import copy
 import tomllib
 from pathlib import Path
 
@@ -49,6 +48,11 @@ def test_within_keeps_the_pairs_inside_the_radius_in_list_order(period):
     assert sub.radius == 3.4 * l0 and sub.reference_positions is full.reference_positions
     assert [list(sub.neighbours[sub.offsets[i]:sub.offsets[i + 1]]) for i in range(position.shape[0])] == expected
     assert 0 < sub.offsets[-1] < full.offsets[-1]
+    # the build's own sub-list is the same list
+    together, inner = neighbours.build_with_sub_list(position, 4.3 * l0, 3.4 * l0, period)
+    assert np.array_equal(together.offsets, full.offsets) and np.array_equal(together.neighbours, full.neighbours)
+    assert np.array_equal(inner.offsets, sub.offsets) and np.array_equal(inner.neighbours, sub.neighbours)
+    assert inner.radius == 3.4 * l0 and inner.reference_positions is together.reference_positions
     # the same pairs as a search at the smaller radius, as sets (a search may order them otherwise)
     direct = neighbours.build(position, 3.4 * l0, period)
     for i in range(position.shape[0]):
@@ -66,11 +70,9 @@ def small_silo(removal_distance: float = 0.005):
     return scene_module.from_dict(raw, "test silo")
 
 
-def run_steps(scene, steps, operator_pairs=None, monkeypatch=None):
+def run_steps(scene, steps):
     from wcmps import geometry
     c = solver.Constants.from_scene(scene)
-    if operator_pairs is not None:
-        monkeypatch.setattr(solver, "operator_pairs", operator_pairs)
     particles, _ = geometry.build(scene)
     state = solver.new_state(particles)
     solver.initialise(state, c)
@@ -87,7 +89,8 @@ def test_the_silo_step_is_bitwise_the_same_with_the_full_list(monkeypatch):
     assert filtered.operator_list is not filtered.neighbour_list
     assert filtered.removed_count > 0  # removals happened with both lists in use
     assert filtered.neighbour_builds > 1
-    full, _ = run_steps(scene, 320, operator_pairs=lambda nl, c: nl, monkeypatch=monkeypatch)
+    monkeypatch.setattr(solver, "has_operator_sub_list", lambda c: False)
+    full, _ = run_steps(scene, 320)
     assert full.operator_list is full.neighbour_list
     assert full.removed_count == filtered.removed_count
     assert np.array_equal(full.particles.position, filtered.particles.position)
