@@ -287,19 +287,19 @@ def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float |
     one CFL-limited step). Two particles then approach by less than the skin, so no pair closer
     than the support is missing; ``check_neighbour_list`` verifies this after the step. Returns
     the list (for the number density and the shift, on re_density); ``state.operator_list`` is
-    the one the operators on re walk (``operator_pairs``)."""
+    the one the operators on re walk: the list itself, or with ``has_operator_sub_list`` its pairs
+    within re + skin (``neighbours.build_with_sub_list``: the same sums, bitwise, with the pairs
+    beyond re never visited)."""
     p = state.particles
     nl = state.neighbour_list
     if nl is not None and nl.offsets.shape[0] == p.count + 1:
         moved = state.displacement_since_build  # measured at the end of the last step
         speed = max_speed(p) if speed is None else speed
         if moved + 1.5 * dt_hint * speed < 0.5 * c.skin:
-            if state.operator_list is None:
-                state.operator_list = operator_pairs(nl, c)
             return nl
     if c.period > 0.0:
         wrap_periodic(p, c.period)
-    if has_operator_sub_list(c):  # the operators' sub-list (operator_pairs) from the same search
+    if has_operator_sub_list(c):  # the operators' sub-list from the same search
         nl, state.operator_list = neighbours.build_with_sub_list(p.position, c.support_radius + c.skin,
                                                                  c.re + c.skin, c.period)
     else:
@@ -311,15 +311,6 @@ def ensure_neighbours(state: State, c: Constants, dt_hint: float, speed: float |
     state.neighbour_rows_built += p.count
     state.displacement_since_build = 0.0
     return nl
-
-
-def operator_pairs(nl: neighbours.NeighbourList, c: Constants) -> neighbours.NeighbourList:
-    """The list the operators on re walk (``State.operator_list``): nl itself where re is the
-    support, else its pairs within re + skin (``neighbours.within``: the same sums, bitwise, with
-    the pairs beyond re never visited)."""
-    if not has_operator_sub_list(c):
-        return nl
-    return neighbours.within(nl, c.re + c.skin, c.period)
 
 
 def has_operator_sub_list(c: Constants) -> bool:
@@ -391,12 +382,20 @@ def pressure_gradient(p: Particles, c: Constants, nl: neighbours.NeighbourList, 
                                 c.symmetric_pressure_gradient)
 
 
-def predictor_needs_gradient(state: State, c: Constants) -> bool:
-    """Whether this step's predictor evaluates grad p^n afresh (``predictor_pressure_gradient``)."""
-    if not (c.alpha < 1.0 or c.incremental_pressure):
-        return False
+def _lagged_gradient(state: State, c: Constants) -> np.ndarray | None:
+    """The last corrector's grad p (N, 2) where numerics.pressure_splitting = "incremental_lagged"
+    lets the predictor take it and it matches the particles, else None."""
     kept = state.pressure_gradient
-    return not (c.lagged_pressure_gradient and kept is not None and kept.shape[0] == state.particles.count)
+    if c.lagged_pressure_gradient and kept is not None and kept.shape[0] == state.particles.count:
+        return kept
+    return None
+
+
+def predictor_needs_gradient(state: State, c: Constants) -> bool:
+    """Whether this step's predictor evaluates grad p^n afresh at r^n; then the step's start takes
+    it in the same pass as the strain rate and p_mech (``update_viscosity``) or as the explicit
+    viscous term (``operators.viscous_force_and_pressure_gradient``)."""
+    return (c.alpha < 1.0 or c.incremental_pressure) and _lagged_gradient(state, c) is None
 
 
 def predictor_pressure_gradient(state: State, c: Constants, nl: neighbours.NeighbourList,
@@ -417,14 +416,13 @@ def predictor_pressure_gradient(state: State, c: Constants, nl: neighbours.Neigh
     of issue 13's 1 % for the same answers.
     ``evaluated``: grad p^n (N, 2) already taken at r^n this step (by ``update_viscosity``), returned
     as it is."""
-    p = state.particles
-    kept = state.pressure_gradient
-    if c.lagged_pressure_gradient and kept is not None and kept.shape[0] == p.count:
-        return kept
     if evaluated is not None:
         return evaluated
-    grad = np.zeros((p.count, 2))
-    pressure_gradient(p, c, nl, grad)
+    kept = _lagged_gradient(state, c)
+    if kept is not None:
+        return kept
+    grad = np.zeros((state.particles.count, 2))
+    pressure_gradient(state.particles, c, nl, grad)
     return grad
 
 
@@ -439,7 +437,7 @@ def update_viscosity(state: State, c: Constants, nl: neighbours.NeighbourList, w
     only otherwise (the caller then evaluates the gradient itself)."""
     p = state.particles
     start, stop = p.first_fluid, p.count
-    if gradient is not None and can_fuse_start_of_step(c, with_strain_rate):
+    if gradient is not None:
         mech = np.zeros(p.count)
         operators.strain_rate_and_pressure_sums(p.position, p.velocity, p.pressure, is_fluid, p.wall_frame, stick,
                                                 c.no_slip_beta_max, nl.offsets, nl.neighbours, c.re, c.n0,
@@ -469,12 +467,6 @@ def start_of_step_gradient(state: State, c: Constants, with_strain_rate: bool) -
     if predictor_needs_gradient(state, c) and can_fuse_start_of_step(c, with_strain_rate):
         return np.zeros((state.particles.count, 2))
     return None
-
-
-def can_fuse_viscous_force(state: State, c: Constants) -> bool:
-    """Whether an explicit step takes Eq. 18's viscous term and the predictor's grad p^n in one
-    pass (``operators.viscous_force_and_pressure_gradient``): whenever the predictor needs it."""
-    return predictor_needs_gradient(state, c)
 
 
 def can_fuse_start_of_step(c: Constants, with_strain_rate: bool) -> bool:
@@ -670,8 +662,9 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
         dt, bound = choose_dt(state, c, next_event, speed)
         nl = ensure_neighbours(state, c, dt, speed)
         ops = state.operator_list
-        start_gradient = start_of_step_gradient(state, c, with_strain_rate) if solve_now else None
+        start_gradient = None
         if solve_now:
+            start_gradient = start_of_step_gradient(state, c, with_strain_rate)
             stick = wall_stick(state, c, ops, is_fluid)
             mech = update_viscosity(state, c, ops, with_strain_rate, is_fluid, stick, start_gradient)
             dt, bound = choose_dt(state, c, next_event, speed)  # viscosity changed the viscous bound
@@ -681,7 +674,7 @@ def step(state: State, c: Constants, next_event: float = math.inf, with_strain_r
     force = np.zeros((p.count, 2))
     if not c.implicit_viscosity and c.stress_form:
         force = stress_divergence.force(p.velocity, p.viscosity, stress_geometry(p, c, ops, is_fluid, stick), start)
-    elif not c.implicit_viscosity and start_gradient is None and can_fuse_viscous_force(state, c):
+    elif not c.implicit_viscosity and start_gradient is None and predictor_needs_gradient(state, c):
         # the explicit viscous term and the predictor's grad p^n in one pass (the same r^n and list)
         start_gradient = np.zeros((p.count, 2))
         operators.viscous_force_and_pressure_gradient(
@@ -809,10 +802,7 @@ def remove_outflow(state: State, c: Constants) -> int:
         nl, ops = state.neighbour_list, state.operator_list
         if nl is not None and nl.offsets.shape[0] == p.count + 1:
             state.neighbour_list = neighbours.without(nl, keep)
-            if ops is nl or ops is None or ops.offsets.shape[0] != p.count + 1:
-                state.operator_list = operator_pairs(state.neighbour_list, c)
-            else:
-                state.operator_list = neighbours.without(ops, keep)
+            state.operator_list = state.neighbour_list if ops is nl else neighbours.without(ops, keep)
         else:
             state.neighbour_list = state.operator_list = None
         # The solve's warm start is dropped on purpose (the next solve starts from its right-hand

@@ -167,7 +167,7 @@ def test_the_explicit_step_is_bitwise_the_same_with_separate_passes(monkeypatch)
     c = solver.Constants.from_scene(scene)
     assert not c.implicit_viscosity and c.incremental_pressure  # the predictor takes grad p^n: the fused path
     fused, _ = run_steps(scene, 200)
-    monkeypatch.setattr(solver, "can_fuse_viscous_force", lambda state, c: False)
+    monkeypatch.setattr(solver, "predictor_needs_gradient", lambda state, c: False)
     separate, _ = run_steps(scene, 200)
     moved = np.abs(fused.particles.velocity).max()
     assert moved > 0.05  # the column has started to collapse
