@@ -917,13 +917,51 @@ def run_depth_study(references: Sequence[Path], scene: str | Path = DEFAULT_SCEN
     first = table.iloc[0]
     table["dem_rate_ratio_to_first"] = table["dem_rate_kg_per_s_per_m"] / first["dem_rate_kg_per_s_per_m"]
     table["wcmps_rate_ratio_to_first"] = table["wcmps_rate_kg_per_s_per_m"] / first["wcmps_rate_kg_per_s_per_m"]
+    common = _common_window_rates(loaded, cases, results)
+    table = pd.concat([table, pd.DataFrame(common)], axis=1)
     table.to_csv(out / "depth_summary.csv", index=False)
+    window = (common[0]["common_window_start_s"], common[0]["common_window_end_s"])
     (out / "depth_summary.md").write_text(
         "# Depth study: one WC-MPS case per stored DEM reference, the scene at the reference's depth\n\n"
         "Rates in kg/s per m of depth over each run's steady window; ratios against the first row "
-        f"({first['reference']}): the DEM's change of rate with depth beside the model's.\n\n"
+        f"({first['reference']}): the DEM's change of rate with depth beside the model's. The *_common "
+        f"columns fit every run over the window all of them span, {window[0]:g} to {window[1]:g} s, so that "
+        "the ratios compare like with like (a reference that ran shorter otherwise compares its rate "
+        "with the first's over a longer window); *_se: standard errors by batch means, a ratio's "
+        "from its two rates' relative errors.\n\n"
         + table.to_markdown(index=False, floatfmt=".4g") + "\n")
     return DepthStudy(summary=table, results=results, summary_path=out / "depth_summary.md")
+
+
+def _common_window_rates(references: Sequence[obs.Reference], cases: Sequence[Case],
+                         results: Sequence[CampaignResult]) -> list[dict]:
+    """``common_window_rates`` of the depth study's runs: per reference, its DEM record and the
+    M(t) of its case's observables."""
+    pairs = [(reference.discharge, obs.read_discharge(result.report_dir.parent / "cases" / case.name / "observables"))
+             for reference, case, result in zip(references, cases, results)]
+    return common_window_rates(pairs)
+
+
+def common_window_rates(pairs: Sequence[tuple[obs.Discharge, obs.Discharge]]) -> list[dict]:
+    """Per (DEM, WC-MPS) pair of discharge records: both codes' steady rates (kg/s/m) over the
+    one window every record spans (``observables.steady_window`` of the shortest), their
+    standard errors, and each code's ratio to the first pair's with its standard error
+    (relative errors added in quadrature: the runs are independent; 0 for the first pair)."""
+    last = min(float(series.time[-1]) for pair in pairs for series in pair)
+    window = obs.steady_window(last)
+    rates = [(obs.steady_rate(dem, window), obs.steady_rate(model, window)) for dem, model in pairs]
+    rows = []
+    for dem, model in rates:
+        row = {"common_window_start_s": window[0], "common_window_end_s": window[1]}
+        for code, rate, first in (("dem", dem, rates[0][0]), ("wcmps", model, rates[0][1])):
+            ratio = rate.rate / first.rate
+            row[f"{code}_rate_common"] = rate.rate
+            row[f"{code}_rate_common_se"] = rate.standard_error
+            row[f"{code}_ratio_common"] = ratio
+            row[f"{code}_ratio_common_se"] = (0.0 if rate is first else ratio * math.hypot(
+                rate.standard_error / rate.rate, first.standard_error / first.rate))
+        rows.append(row)
+    return rows
 
 
 @dataclass

@@ -64,6 +64,62 @@ def test_each_reference_gets_a_case_at_its_own_depth(depth_study):
         assert (root / "out" / reference / "report" / "report.md").is_file()
 
 
+def test_the_common_window_rates_are_fits_over_one_window(depth_study):
+    """Every row's *_common rate is the least-squares slope of that code's M(t) over the one
+    window all runs span (here the tiny runs' second half, 0.05-0.1 s, as observables.steady_window
+    takes for a run shorter than 0.4 s), refitted here with numpy; the two codes agree (each
+    reference is a run of the same code), and so do their ratios."""
+    from validation import observables as obs
+
+    study, root = depth_study
+    table = study.summary
+    assert (table["common_window_start_s"] == 0.05).all() and (table["common_window_end_s"] == END_TIME).all()
+    for _, row in table.iterrows():
+        discharge = obs.read_discharge(root / "out" / row["reference"] / "cases" / f"depth_{row['depth_m'] * 1000:g}mm"
+                                       / "observables")
+        chosen = (discharge.time >= 0.05 - 1e-9) & (discharge.time <= END_TIME + 1e-9)
+        slope = np.polyfit(discharge.time[chosen], discharge.mass_inside[chosen], 1)[0]
+        assert row["wcmps_rate_common"] == pytest.approx(-slope, rel=1e-12)
+    np.testing.assert_allclose(table["wcmps_rate_common"], table["dem_rate_common"], rtol=1e-6)
+    np.testing.assert_allclose(table["wcmps_ratio_common"], table["dem_ratio_common"], rtol=1e-6)
+
+
+def _linear_discharge(rate, end, noise, seed, late_rate=None):
+    """M(t) = 40 - rate t kg/m sampled every 5 ms to ``end`` s, draining at ``late_rate`` instead
+    after 0.7 s (a silo slowing as it empties), with Gaussian noise (kg/m)."""
+    from validation import observables as obs
+
+    time = np.arange(0.0, end + 1e-9, 0.005)
+    late = rate if late_rate is None else late_rate
+    mass = 40.0 - rate * np.minimum(time, 0.7) - late * np.maximum(time - 0.7, 0.0)
+    mass += np.random.default_rng(seed).normal(0.0, noise, time.size)
+    return obs.Discharge(time, mass, 40.0 - mass)
+
+
+def test_a_shorter_reference_sets_the_window_of_every_ratio():
+    """A 1 s record and a 0.7 s one (the stored 40 and 20 mm references' lengths): every rate is
+    fitted over 0.2-0.7 s, so the ratio is that of the rates in that window. Known answer: the
+    records drain at 21 and 20 kg/s/m (a DEM pair) and 29 and 27 (a model pair) with a small
+    noise, the 1 s records slowing to 15 and 20 after 0.7 s (over their own 0.2-1 s they would
+    read 19.1 and 26.1, and the ratios would move by 10-11 %); the ratios come out within 0.5 % of
+    20/21 and 27/29, each with a standard error that is its rates' relative errors in quadrature."""
+    deep = (_linear_discharge(21.0, 1.0, 0.01, 1, late_rate=15.0),
+            _linear_discharge(29.0, 1.0, 0.01, 2, late_rate=20.0))
+    shallow = (_linear_discharge(20.0, 0.7, 0.01, 3), _linear_discharge(27.0, 0.7, 0.01, 4))
+    first, second = campaign.common_window_rates([deep, shallow])
+    for row in (first, second):
+        assert (row["common_window_start_s"], row["common_window_end_s"]) == pytest.approx((0.2, 0.7), abs=1e-12)
+    assert second["dem_ratio_common"] == pytest.approx(20.0 / 21.0, rel=5e-3)
+    assert second["wcmps_ratio_common"] == pytest.approx(27.0 / 29.0, rel=5e-3)
+    assert first["wcmps_ratio_common"] == 1.0 and first["wcmps_ratio_common_se"] == 0.0
+    for code in ("dem", "wcmps"):
+        expected = second[f"{code}_ratio_common"] * np.hypot(
+            second[f"{code}_rate_common_se"] / second[f"{code}_rate_common"],
+            first[f"{code}_rate_common_se"] / first[f"{code}_rate_common"])
+        assert np.isfinite(expected) and expected > 0.0
+        assert second[f"{code}_ratio_common_se"] == pytest.approx(expected, rel=1e-12)
+
+
 def test_the_summary_files_are_the_table(depth_study):
     import pandas as pd
 
