@@ -44,8 +44,10 @@ def test_no_slip_block_only_creeps():
 # s of tan(delta) times the weight: measured s = 0.72 (benchmarks/wall_friction.py). The block's
 # threshold is then atan(s tan(delta)) = 7.1 deg, not delta = 9.74 deg. The tests below assert what
 # holds for any s in [0.6, 1]: at rest at 5 deg (below atan(0.6 tan(delta)) = 5.9 deg), sliding at
-# 30 deg with a friction force between 0.6 and 1.0 of tan(delta) g cos(theta). That the friction
-# uses the pressure and not the full normal stress is the open part of issue 10.
+# 30 deg with a friction force between 0.6 and 1.0 of tan(delta) g cos(theta). The cap stays on
+# the pressure: adding each particle's own viscous normal stress (p - 2 mu dev(E)_nn at the face)
+# over-reads this block's weight by 10-20 % (session 27, benchmarks/measured/session27_2026-12-24.md,
+# section 5), so neither estimate closes the block's force balance.
 
 def test_coulomb_block_rests_below_the_friction_angle():
     """theta = 5 degrees: the friction holds it. "At rest": no acceleration (|a| below 1 % of
