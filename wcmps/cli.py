@@ -302,7 +302,8 @@ def build_parser() -> argparse.ArgumentParser:
                "                 acceleration held in between (numerics.viscous_substeps)\n"
                "  depth          one case per stored DEM reference (validation/cases/silo/reference*), the\n"
                "                 scene's front/back walls at that reference's depth; OUT/<reference>/ each,\n"
-               "                 and OUT/depth_summary.md: the DEM's and the model's change of rate with depth\n"
+               "                 and OUT/depth_summary.md: the DEM's and the model's change of rate with depth,\n"
+               "                 over each run's window and over the one window all runs span (*_common)\n"
                "output: OUT/cases/<case>/ (run + observables/), OUT/report/ (report.md, report.html, PNG,\n"
                "metrics.csv, cases.csv, data/); the report folder exists only when complete.")
     campaign.add_argument("--study", choices=["resolution", "kernel_radius", "viscosity", "cfl", "preconditioner",
