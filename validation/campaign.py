@@ -936,30 +936,48 @@ def run_depth_study(references: Sequence[Path], scene: str | Path = DEFAULT_SCEN
 def _common_window_rates(references: Sequence[obs.Reference], cases: Sequence[Case],
                          results: Sequence[CampaignResult]) -> list[dict]:
     """``common_window_rates`` of the depth study's runs: per reference, its DEM record and the
-    M(t) of its case's observables."""
-    pairs = [(reference.discharge, obs.read_discharge(result.report_dir.parent / "cases" / case.name / "observables"))
-             for reference, case, result in zip(references, cases, results)]
+    M(t) of its case's observables (None where the case wrote none: it failed or was refused)."""
+    pairs = []
+    for reference, case, result in zip(references, cases, results):
+        observed = result.report_dir.parent / "cases" / case.name / "observables"
+        present = (observed / obs.DISCHARGE_CSV).is_file()
+        pairs.append((reference.discharge, obs.read_discharge(observed)) if present else None)
     return common_window_rates(pairs)
 
 
-def common_window_rates(pairs: Sequence[tuple[obs.Discharge, obs.Discharge]]) -> list[dict]:
+COMMON_WINDOW_COLUMNS = ("common_window_start_s", "common_window_end_s") + tuple(
+    f"{code}_{name}" for code in ("dem", "wcmps")
+    for name in ("rate_common", "rate_common_se", "ratio_common", "ratio_common_se"))
+
+
+def common_window_rates(pairs: Sequence[tuple[obs.Discharge, obs.Discharge] | None]) -> list[dict]:
     """Per (DEM, WC-MPS) pair of discharge records: both codes' steady rates (kg/s/m) over the
     one window every record spans (``observables.steady_window`` of the shortest), their
     standard errors, and each code's ratio to the first pair's with its standard error
-    (relative errors added in quadrature: the runs are independent; 0 for the first pair)."""
-    last = min(float(series.time[-1]) for pair in pairs for series in pair)
-    window = obs.steady_window(last)
-    rates = [(obs.steady_rate(dem, window), obs.steady_rate(model, window)) for dem, model in pairs]
+    (relative errors added in quadrature: the runs are independent; 0 for the first pair).
+    A pair that is None (a case without a record) gets NaN, and so do the ratios when the first
+    pair is None; the window is that of the records there are."""
+    present = [pair for pair in pairs if pair is not None]
+    blank = dict.fromkeys(COMMON_WINDOW_COLUMNS, math.nan)
+    if not present:
+        return [dict(blank) for _ in pairs]
+    window = obs.steady_window(min(float(series.time[-1]) for pair in present for series in pair))
+    rates = [None if pair is None else (obs.steady_rate(pair[0], window), obs.steady_rate(pair[1], window))
+             for pair in pairs]
     rows = []
-    for dem, model in rates:
-        row = {"common_window_start_s": window[0], "common_window_end_s": window[1]}
-        for code, rate, first in (("dem", dem, rates[0][0]), ("wcmps", model, rates[0][1])):
-            ratio = rate.rate / first.rate
-            row[f"{code}_rate_common"] = rate.rate
-            row[f"{code}_rate_common_se"] = rate.standard_error
-            row[f"{code}_ratio_common"] = ratio
-            row[f"{code}_ratio_common_se"] = (0.0 if rate is first else ratio * math.hypot(
-                rate.standard_error / rate.rate, first.standard_error / first.rate))
+    for pair in rates:
+        row = dict(blank, common_window_start_s=window[0], common_window_end_s=window[1])
+        if pair is not None:
+            for index, code in enumerate(("dem", "wcmps")):
+                rate = pair[index]
+                row[f"{code}_rate_common"] = rate.rate
+                row[f"{code}_rate_common_se"] = rate.standard_error
+                if rates[0] is not None:
+                    first = rates[0][index]
+                    ratio = rate.rate / first.rate
+                    row[f"{code}_ratio_common"] = ratio
+                    row[f"{code}_ratio_common_se"] = (0.0 if rate is first else ratio * math.hypot(
+                        rate.standard_error / rate.rate, first.standard_error / first.rate))
         rows.append(row)
     return rows
 

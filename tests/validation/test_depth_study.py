@@ -156,3 +156,17 @@ def test_the_command_line_runs_the_study_for_a_given_reference(depth_study, tmp_
     assert "reference_depth20" in out and "summary:" in out
     assert (tmp_path / "out" / "reference_depth20" / "report" / "report.md").is_file()
     assert (tmp_path / "out" / "depth_summary.md").is_file()
+
+
+def test_a_case_without_a_record_leaves_its_row_blank():
+    """A failed or refused case writes no observables: its row's common-window columns are NaN,
+    the window is that of the records there are, and without the first pair no ratio exists."""
+    deep = (_linear_discharge(21.0, 1.0, 0.01, 1), _linear_discharge(29.0, 1.0, 0.01, 2))
+    shallow = (_linear_discharge(20.0, 0.7, 0.01, 3), _linear_discharge(27.0, 0.7, 0.01, 4))
+    first, missing = campaign.common_window_rates([deep, None])
+    assert first["common_window_end_s"] == pytest.approx(1.0) and first["wcmps_ratio_common"] == 1.0
+    assert np.isnan(missing["wcmps_rate_common"]) and np.isnan(missing["dem_ratio_common"])
+    missing, second = campaign.common_window_rates([None, shallow])
+    assert second["wcmps_rate_common"] == pytest.approx(27.0, rel=5e-3)
+    assert np.isnan(second["wcmps_ratio_common"]) and np.isnan(missing["dem_rate_common"])
+    assert all(np.isnan(value) for value in campaign.common_window_rates([None])[0].values())
