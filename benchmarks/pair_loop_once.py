@@ -80,7 +80,7 @@ def gradient_finish(out, i, acc, scale):
     out[i, 1] = scale * acc[1]
 
 
-def best_ms(call, calls: int) -> float:
+def ms_per_call(call, calls: int) -> float:
     """Mean ms per call over ``calls`` calls."""
     started = time.perf_counter()
     for _ in range(calls):
@@ -148,10 +148,10 @@ def main() -> None:
     result["gradient_bitwise_equal"] = bool(np.array_equal(gradient_by_hand[start:stop], generic[start:stop]))
     times = {key: [] for key in ("density_hand_ms", "density_generic_ms", "gradient_hand_ms", "gradient_generic_ms")}
     for _ in range(args.repeats):  # alternating, so a drift of the machine's speed hits both
-        times["density_hand_ms"].append(best_ms(density_hand, args.calls))
-        times["density_generic_ms"].append(best_ms(density_generic, args.calls))
-        times["gradient_hand_ms"].append(best_ms(gradient_hand, args.calls))
-        times["gradient_generic_ms"].append(best_ms(gradient_generic, args.calls))
+        times["density_hand_ms"].append(ms_per_call(density_hand, args.calls))
+        times["density_generic_ms"].append(ms_per_call(density_generic, args.calls))
+        times["gradient_hand_ms"].append(ms_per_call(gradient_hand, args.calls))
+        times["gradient_generic_ms"].append(ms_per_call(gradient_generic, args.calls))
     for key, values in times.items():
         result[key] = min(values)
     result["density_generic_over_hand"] = result["density_generic_ms"] / result["density_hand_ms"]

@@ -903,10 +903,11 @@ def run_depth_study(references: Sequence[Path], scene: str | Path = DEFAULT_SCEN
                for case, reference in zip(cases, loaded)]
     from .tables import load_campaign
 
-    rows = []
+    rows, steady_windows = [], []
     for reference, case, result in zip(loaded, cases, results):
         row = load_campaign(result.report_dir).cases.iloc[0]
         context = json.loads((result.report_dir / "campaign.json").read_text())
+        steady_windows.append(context["plan"]["steady_window"])
         dem_rate = context["reference_steady_rate_kg_per_s_per_m"]
         wcmps_rate = row.get("steady_rate_kg_per_s_per_m", math.nan)
         rows.append({"reference": reference.folder.name, "depth_m": reference.depth, "end_time_s": case.end_time,
@@ -917,10 +918,10 @@ def run_depth_study(references: Sequence[Path], scene: str | Path = DEFAULT_SCEN
     first = table.iloc[0]
     table["dem_rate_ratio_to_first"] = table["dem_rate_kg_per_s_per_m"] / first["dem_rate_kg_per_s_per_m"]
     table["wcmps_rate_ratio_to_first"] = table["wcmps_rate_kg_per_s_per_m"] / first["wcmps_rate_kg_per_s_per_m"]
-    common = _common_window_rates(loaded, cases, results)
+    window = common_steady_window(steady_windows)
+    common = _common_window_rates(loaded, cases, results, window)
     table = pd.concat([table, pd.DataFrame(common)], axis=1)
     table.to_csv(out / "depth_summary.csv", index=False)
-    window = (common[0]["common_window_start_s"], common[0]["common_window_end_s"])
     (out / "depth_summary.md").write_text(
         "# Depth study: one WC-MPS case per stored DEM reference, the scene at the reference's depth\n\n"
         "Rates in kg/s per m of depth over each run's steady window; ratios against the first row "
@@ -933,16 +934,23 @@ def run_depth_study(references: Sequence[Path], scene: str | Path = DEFAULT_SCEN
     return DepthStudy(summary=table, results=results, summary_path=out / "depth_summary.md")
 
 
+def common_steady_window(windows: Sequence[Sequence[float]]) -> tuple[float, float]:
+    """The span (start, end) s that every campaign's steady-rate window (its campaign.json's
+    plan.steady_window, chosen by ``run_campaign``) covers: the latest start, the earliest end."""
+    return float(max(window[0] for window in windows)), float(min(window[1] for window in windows))
+
+
 def _common_window_rates(references: Sequence[obs.Reference], cases: Sequence[Case],
-                         results: Sequence[CampaignResult]) -> list[dict]:
-    """``common_window_rates`` of the depth study's runs: per reference, its DEM record and the
-    M(t) of its case's observables (None where the case wrote none: it failed or was refused)."""
+                         results: Sequence[CampaignResult], window: tuple[float, float]) -> list[dict]:
+    """``common_window_rates`` of the depth study's runs over ``window``: per reference, its DEM
+    record and the M(t) of its case's observables (None where the case wrote none: it failed or
+    was refused)."""
     pairs = []
     for reference, case, result in zip(references, cases, results):
         observed = result.report_dir.parent / "cases" / case.name / "observables"
         present = (observed / obs.DISCHARGE_CSV).is_file()
         pairs.append((reference.discharge, obs.read_discharge(observed)) if present else None)
-    return common_window_rates(pairs)
+    return common_window_rates(pairs, window)
 
 
 COMMON_WINDOW_COLUMNS = ("common_window_start_s", "common_window_end_s") + tuple(
@@ -950,23 +958,19 @@ COMMON_WINDOW_COLUMNS = ("common_window_start_s", "common_window_end_s") + tuple
     for name in ("rate_common", "rate_common_se", "ratio_common", "ratio_common_se"))
 
 
-def common_window_rates(pairs: Sequence[tuple[obs.Discharge, obs.Discharge] | None]) -> list[dict]:
-    """Per (DEM, WC-MPS) pair of discharge records: both codes' steady rates (kg/s/m) over the
-    one window every record spans (``observables.steady_window`` of the shortest), their
-    standard errors, and each code's ratio to the first pair's with its standard error
-    (relative errors added in quadrature: the runs are independent; 0 for the first pair).
-    A pair that is None (a case without a record) gets NaN, and so do the ratios when the first
-    pair is None; the window is that of the records there are."""
-    present = [pair for pair in pairs if pair is not None]
-    blank = dict.fromkeys(COMMON_WINDOW_COLUMNS, math.nan)
-    if not present:
-        return [dict(blank) for _ in pairs]
-    window = obs.steady_window(min(float(series.time[-1]) for pair in present for series in pair))
+def common_window_rates(pairs: Sequence[tuple[obs.Discharge, obs.Discharge] | None],
+                        window: tuple[float, float]) -> list[dict]:
+    """Per (DEM, WC-MPS) pair of discharge records: both codes' steady rates (kg/s/m) over
+    ``window`` (s; ``common_steady_window``), their standard errors, and each code's ratio to the
+    first pair's with its standard error (relative errors added in quadrature: the runs are
+    independent; 0 for the first pair). A pair that is None (a case without a record) gets NaN,
+    and so do the ratios when the first pair is None."""
     rates = [None if pair is None else (obs.steady_rate(pair[0], window), obs.steady_rate(pair[1], window))
              for pair in pairs]
     rows = []
     for pair in rates:
-        row = dict(blank, common_window_start_s=window[0], common_window_end_s=window[1])
+        row = dict.fromkeys(COMMON_WINDOW_COLUMNS, math.nan)
+        row.update(common_window_start_s=window[0], common_window_end_s=window[1])
         if pair is not None:
             for index, code in enumerate(("dem", "wcmps")):
                 rate = pair[index]

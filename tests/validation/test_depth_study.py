@@ -71,9 +71,15 @@ def test_the_common_window_rates_are_fits_over_one_window(depth_study):
     reference is a run of the same code), and so do their ratios."""
     from validation import observables as obs
 
+    import json
+
     study, root = depth_study
     table = study.summary
     assert (table["common_window_start_s"] == 0.05).all() and (table["common_window_end_s"] == END_TIME).all()
+    # the span every campaign's own steady window covers (each campaign.json's plan)
+    windows = [json.loads((root / "out" / name / "report" / "campaign.json").read_text())["plan"]["steady_window"]
+               for name in table["reference"]]
+    assert campaign.common_steady_window(windows) == (0.05, END_TIME)
     for _, row in table.iterrows():
         discharge = obs.read_discharge(root / "out" / row["reference"] / "cases" / f"depth_{row['depth_m'] * 1000:g}mm"
                                        / "observables")
@@ -97,8 +103,9 @@ def _linear_discharge(rate, end, noise, seed, late_rate=None):
 
 
 def test_a_shorter_reference_sets_the_window_of_every_ratio():
-    """A 1 s record and a 0.7 s one (the stored 40 and 20 mm references' lengths): every rate is
-    fitted over 0.2-0.7 s, so the ratio is that of the rates in that window. Known answer: the
+    """A 1 s record and a 0.7 s one (the stored 40 and 20 mm references' lengths), whose
+    campaigns fit 0.2-1 s and 0.2-0.7 s: every rate is fitted over the span both cover, 0.2-0.7
+    s, so the ratio is that of the rates in that window. Known answer: the
     records drain at 21 and 20 kg/s/m (a DEM pair) and 29 and 27 (a model pair) with a small
     noise, the 1 s records slowing to 15 and 20 after 0.7 s (over their own 0.2-1 s they would
     read 19.1 and 26.1, and the ratios would move by 10-11 %); the ratios come out within 0.5 % of
@@ -106,7 +113,9 @@ def test_a_shorter_reference_sets_the_window_of_every_ratio():
     deep = (_linear_discharge(21.0, 1.0, 0.01, 1, late_rate=15.0),
             _linear_discharge(29.0, 1.0, 0.01, 2, late_rate=20.0))
     shallow = (_linear_discharge(20.0, 0.7, 0.01, 3), _linear_discharge(27.0, 0.7, 0.01, 4))
-    first, second = campaign.common_window_rates([deep, shallow])
+    window = campaign.common_steady_window([(0.2, 1.0), (0.2, 0.7)])
+    assert window == (0.2, 0.7)
+    first, second = campaign.common_window_rates([deep, shallow], window)
     for row in (first, second):
         assert (row["common_window_start_s"], row["common_window_end_s"]) == pytest.approx((0.2, 0.7), abs=1e-12)
     assert second["dem_ratio_common"] == pytest.approx(20.0 / 21.0, rel=5e-3)
@@ -159,14 +168,15 @@ def test_the_command_line_runs_the_study_for_a_given_reference(depth_study, tmp_
 
 
 def test_a_case_without_a_record_leaves_its_row_blank():
-    """A failed or refused case writes no observables: its row's common-window columns are NaN,
-    the window is that of the records there are, and without the first pair no ratio exists."""
+    """A failed or refused case writes no observables: its row's common-window columns are NaN
+    but for the window, and without the first pair no ratio exists."""
     deep = (_linear_discharge(21.0, 1.0, 0.01, 1), _linear_discharge(29.0, 1.0, 0.01, 2))
     shallow = (_linear_discharge(20.0, 0.7, 0.01, 3), _linear_discharge(27.0, 0.7, 0.01, 4))
-    first, missing = campaign.common_window_rates([deep, None])
-    assert first["common_window_end_s"] == pytest.approx(1.0) and first["wcmps_ratio_common"] == 1.0
+    first, missing = campaign.common_window_rates([deep, None], (0.2, 1.0))
+    assert first["common_window_end_s"] == 1.0 and first["wcmps_ratio_common"] == 1.0
     assert np.isnan(missing["wcmps_rate_common"]) and np.isnan(missing["dem_ratio_common"])
-    missing, second = campaign.common_window_rates([None, shallow])
+    missing, second = campaign.common_window_rates([None, shallow], (0.2, 0.7))
     assert second["wcmps_rate_common"] == pytest.approx(27.0, rel=5e-3)
     assert np.isnan(second["wcmps_ratio_common"]) and np.isnan(missing["dem_rate_common"])
-    assert all(np.isnan(value) for value in campaign.common_window_rates([None])[0].values())
+    (blank,) = campaign.common_window_rates([None], (0.2, 0.7))
+    assert all(np.isnan(value) for key, value in blank.items() if not key.startswith("common_window"))
